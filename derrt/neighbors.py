@@ -1,0 +1,255 @@
+"""Incremental nearest-neighbour index for RRT*: nearest, k-nearest and radius queries.
+
+:class:`IncrementalKDTree` applies Bentley and Saxe's *logarithmic method*
+("Decomposable searching problems I: static-to-dynamic transformation",
+J. Algorithms 1980) to ``scipy.spatial.cKDTree``: points live in static k-d tree
+blocks whose sizes are distinct powers of two times ``buffer_size``, plus a small
+buffer searched by brute force. Adding a point fills the buffer; a full buffer
+becomes a block, merging with equal-sized blocks like a binary counter. Each point
+is rebuilt into O(log n) blocks over its life, so insertion is amortised
+O(log n) tree-building work, and a query visits O(log n) blocks.
+
+Blocks always cover contiguous runs of insertion order, so a block is just
+``(start, tree)`` and an index's answer is the insertion number of the point.
+
+:class:`BruteForceIndex` answers the same queries by scanning every point: it is
+the reference the tests compare against (as OMPL's ``NearestNeighborsLinear``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass(frozen=True)
+class _Block:
+    start: int
+    stop: int
+    tree: cKDTree
+
+
+class IncrementalKDTree:
+    """Points added one at a time; queries return insertion indices and distances."""
+
+    def __init__(self, dim: int, buffer_size: int = 256, capacity: int = 1024) -> None:
+        self.dim = int(dim)
+        self.buffer_size = int(buffer_size)
+        self._points = np.empty((max(capacity, 1), self.dim))
+        self._n = 0
+        self._blocks: list[_Block] = []  # sizes strictly decreasing, contiguous ranges
+        self._buffer_start = 0           # points[_buffer_start:_n] are the buffer
+        self._radius_hint = np.inf       # last k-th neighbour distance, for k-nearest
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def points(self) -> np.ndarray:
+        """(n, d) view of the points in insertion order."""
+        return self._points[: self._n]
+
+    @property
+    def block_sizes(self) -> list[int]:
+        return [b.stop - b.start for b in self._blocks]
+
+    def add(self, x: np.ndarray) -> int:
+        """Insert one point; return its index."""
+        if self._n == len(self._points):
+            grown = np.empty((2 * len(self._points), self.dim))
+            grown[: self._n] = self._points[: self._n]
+            self._points = grown
+        i = self._n
+        self._points[i] = x
+        self._n += 1
+        if self._n - self._buffer_start >= self.buffer_size:
+            self._flush_buffer()
+        return i
+
+    def _flush_buffer(self) -> None:
+        start, size = self._buffer_start, self._n - self._buffer_start
+        while self._blocks and self.block_sizes[-1] <= size:
+            merged = self._blocks.pop()
+            start, size = merged.start, size + (merged.stop - merged.start)
+        # copy: the tree must not alias an array that may be reallocated
+        tree = cKDTree(self._points[start:self._n].copy(), balanced_tree=False, compact_nodes=False)
+        self._blocks.append(_Block(start, self._n, tree))
+        self._buffer_start = self._n
+
+    # -- queries ---------------------------------------------------------------------
+    def nearest(self, x: np.ndarray) -> tuple[int, float]:
+        """Index and distance of the point nearest to ``x`` (the index must not be empty)."""
+        best_i, best_d2 = -1, np.inf
+        if self._buffer_start < self._n:
+            diff = self._points[self._buffer_start:self._n] - x
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            j = int(d2.argmin())
+            best_i, best_d2 = self._buffer_start + j, float(d2[j])
+        for b in self._blocks:
+            d, j = b.tree.query(x, k=1)
+            if d * d < best_d2:
+                best_i, best_d2 = b.start + int(j), float(d * d)
+        if best_i < 0:
+            raise IndexError("nearest() on an empty index")
+        return best_i, float(np.sqrt(best_d2))
+
+    def within(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        """All points at distance <= r from ``x``: (indices, distances), unordered."""
+        parts = []
+        for b in self._blocks:
+            found = b.tree.query_ball_point(x, r, return_sorted=False)
+            if found:
+                parts.append(np.fromiter(found, np.intp, len(found)) + b.start)
+        if self._buffer_start < self._n:
+            diff = self._points[self._buffer_start:self._n] - x
+            d2 = np.einsum("ij,ij->i", diff, diff)
+            parts.append(np.flatnonzero(d2 <= r * r) + self._buffer_start)
+        if not parts:
+            return np.empty(0, np.intp), np.empty(0)
+        idx = parts[0] if len(parts) == 1 else np.concatenate(parts)
+        diff = self._points[idx] - x
+        return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+
+    def k_nearest(self, x: np.ndarray, k: int, max_radius: float = np.inf
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` points nearest to ``x`` among those within ``max_radius``.
+
+        Returns (indices, distances), unordered. This is RRT*'s near set: k-nearest
+        with connections limited to the steering range. It is answered by radius
+        queries from a remembered estimate of the k-th distance, widened until
+        they hold ``k`` points (then exact: all k nearest lie within that radius)
+        or reach ``max_radius``.
+        """
+        if k <= 0 or self._n == 0:
+            return np.empty(0, np.intp), np.empty(0)
+        if k >= self._n and not np.isfinite(max_radius):
+            idx = np.arange(self._n)
+            diff = self._points[: self._n] - x
+            return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        r = min(self._radius_hint, max_radius)
+        while True:
+            if np.isfinite(r):
+                idx, dist = self.within(x, r)
+            else:  # unbounded and no estimate yet: ask the blocks for k each
+                idx, dist = self._k_nearest_unbounded(x, k)
+            if len(idx) >= k:
+                if len(idx) > k:
+                    keep = np.argpartition(dist, k - 1)[:k]
+                    idx, dist = idx[keep], dist[keep]
+                self._radius_hint = 1.25 * float(dist.max()) if dist.max() > 0 else self._radius_hint
+                return idx, dist
+            if r >= max_radius:
+                return idx, dist
+            r = min(max_radius, 2.0 * r if len(idx) else 4.0 * r)
+
+    def _k_nearest_unbounded(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        ids, ds = [], []
+        for b in self._blocks:
+            kk = min(k, b.stop - b.start)
+            d, j = b.tree.query(x, k=kk)
+            ids.append(np.atleast_1d(j) + b.start)
+            ds.append(np.atleast_1d(d))
+        if self._buffer_start < self._n:
+            ids.append(np.arange(self._buffer_start, self._n))
+            diff = self._points[self._buffer_start:self._n] - x
+            ds.append(np.sqrt(np.einsum("ij,ij->i", diff, diff)))
+        return np.concatenate(ids), np.concatenate(ds)
+
+    def lookahead(self, queries: np.ndarray) -> NearestLookahead:
+        """Batch nearest-neighbour answers for query points known in advance."""
+        return NearestLookahead(self, queries)
+
+    def _nearest_many(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest point for each of (m, d) queries: (indices, squared distances)."""
+        best_i = np.full(len(q), -1, np.intp)
+        best_d2 = np.full(len(q), np.inf)
+        for b in self._blocks:
+            d, j = b.tree.query(q, k=1)
+            d2 = d * d
+            better = d2 < best_d2
+            best_i[better] = j[better] + b.start
+            best_d2[better] = d2[better]
+        if self._buffer_start < self._n:
+            buf = self._points[self._buffer_start:self._n]
+            d2 = _squared_distances(q, buf)
+            j = d2.argmin(axis=1)
+            d2j = d2[np.arange(len(q)), j]
+            better = d2j < best_d2
+            best_i[better] = j[better] + self._buffer_start
+            best_d2[better] = d2j[better]
+        return best_i, best_d2
+
+
+class NearestLookahead:
+    """Nearest neighbours of query points drawn ahead of time, kept exact as points arrive.
+
+    RRT* draws its random samples independently of the tree, so a chunk of them can
+    be answered against the index in one batched call per block. Points inserted
+    after the snapshot are few (at most the chunk length) and are scanned by brute
+    force when each query is read, so every answer equals a fresh ``nearest()``.
+    """
+
+    def __init__(self, index: IncrementalKDTree, queries: np.ndarray) -> None:
+        self._index = index
+        self.queries = np.asarray(queries, dtype=float)
+        self._n0 = len(index)
+        if self._n0:
+            self._idx, self._d2 = index._nearest_many(self.queries)
+        else:
+            self._idx = np.full(len(self.queries), -1, np.intp)
+            self._d2 = np.full(len(self.queries), np.inf)
+
+    def __len__(self) -> int:
+        return len(self.queries)
+
+    def nearest(self, j: int) -> int:
+        """Index of the point nearest to ``queries[j]`` in the index as it is now."""
+        n = len(self._index)
+        if n == self._n0:
+            return int(self._idx[j])
+        diff = self._index._points[self._n0:n] - self.queries[j]
+        d2 = np.einsum("ij,ij->i", diff, diff)
+        m = int(d2.argmin())
+        return self._n0 + m if d2[m] < self._d2[j] else int(self._idx[j])
+
+
+class BruteForceIndex:
+    """Linear-scan reference with the same queries as :class:`IncrementalKDTree`."""
+
+    def __init__(self, dim: int) -> None:
+        self.dim = dim
+        self._pts: list[np.ndarray] = []
+
+    def __len__(self) -> int:
+        return len(self._pts)
+
+    def add(self, x: np.ndarray) -> int:
+        self._pts.append(np.array(x, dtype=float))
+        return len(self._pts) - 1
+
+    def _dist(self, x: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(np.asarray(self._pts) - x, axis=1)
+
+    def nearest(self, x: np.ndarray) -> tuple[int, float]:
+        d = self._dist(x)
+        i = int(np.argmin(d))
+        return i, float(d[i])
+
+    def within(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        d = self._dist(x)
+        idx = np.flatnonzero(d <= r)
+        return idx, d[idx]
+
+    def k_nearest(self, x: np.ndarray, k: int, max_radius: float = np.inf
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        d = self._dist(x)
+        order = np.argsort(d, kind="stable")[:k]
+        order = order[d[order] <= max_radius]
+        return order, d[order]
+
+
+def _squared_distances(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    diff = q[:, None, :] - p[None, :, :]
+    return np.einsum("ijk,ijk->ij", diff, diff)

@@ -1,0 +1,105 @@
+"""What to plan (``Problem``) and what planning produced (``PlanResult``)."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _validate
+from .exceptions import InvalidInputError, InvalidTypeError
+from .tree import TreeSnapshot
+from .world import World
+
+
+class Status(enum.Enum):
+    """How a plan ended. A failed plan is a status, never an exception (as in OMPL)."""
+
+    EXACT = "exact"                  # a tree node lies inside the goal region
+    APPROXIMATE = "approximate"      # no node reached it; the path ends nearest the goal
+    INVALID_START = "invalid start"  # the start state is in collision
+    INVALID_GOAL = "invalid goal"    # the goal state is in collision
+
+
+class Problem:
+    """A world, a start, a goal region (a ball) and the robot's radius.
+
+    ``landmarks`` is an optional (m, 2) array of points observers may use (for a
+    narrow passage: its four corners, see DESIGN §3).
+    """
+
+    def __init__(self, world: World, start, goal, goal_radius: float = 1.0,
+                 robot_radius: float = 0.0, landmarks=None) -> None:
+        if not isinstance(world, World):
+            raise InvalidTypeError(f"world must be a derrt.World, got {type(world).__name__}")
+        self.world = world
+        self.start = _validate.point("start", start, world.dim)
+        self.goal = _validate.point("goal", goal, world.dim)
+        for name, p in (("start", self.start), ("goal", self.goal)):
+            if not world.in_bounds(p[None])[0]:
+                raise InvalidInputError(
+                    f"{name} {p.tolist()} is outside the world bounds {world.bounds.tolist()}")
+        self.goal_radius = _validate.real("goal_radius", goal_radius, minimum=0.0)
+        self.robot_radius = _validate.real("robot_radius", robot_radius, minimum=0.0)
+        self.landmarks = None if landmarks is None else _check_landmarks(landmarks, world.dim)
+
+    @property
+    def dim(self) -> int:
+        return self.world.dim
+
+    def in_goal(self, points: np.ndarray) -> np.ndarray:
+        d = np.asarray(points, dtype=float) - self.goal
+        return np.einsum("...i,...i->...", d, d) <= self.goal_radius ** 2
+
+    def __repr__(self) -> str:
+        return (f"Problem(world={self.world!r}, start={self.start.tolist()}, goal={self.goal.tolist()}, "
+                f"goal_radius={self.goal_radius}, robot_radius={self.robot_radius})")
+
+
+def _check_landmarks(landmarks, dim: int) -> np.ndarray:
+    try:
+        arr = np.asarray(landmarks, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTypeError(f"landmarks must be an (m, {dim}) array, got {landmarks!r}") from None
+    if arr.ndim != 2 or arr.shape[1] != dim:
+        raise InvalidInputError(f"landmarks must have shape (m, {dim}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError("landmarks must be finite")
+    return arr
+
+
+@dataclass(frozen=True)
+class Stats:
+    """Counters of one plan (OMPL benchmark fields where they apply)."""
+
+    samples: int                 # planner iterations: one x_rand each
+    valid_moves: int             # steered motions accepted by the collision check
+    rejected_moves: int          # steered motions rejected by it
+    collision_checks: int        # every state and motion check, all phases
+    nodes: int                   # tree size at the end
+    time_s: float                # wall-clock time of the planning loop
+    first_solution_sample: int | None  # iteration that first reached the goal region
+    state_checks: int = 0
+    motion_checks: int = 0
+
+    @property
+    def valid_move_fraction(self) -> float:
+        moves = self.valid_moves + self.rejected_moves
+        return self.valid_moves / moves if moves else float("nan")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """Outcome of :func:`derrt.plan`."""
+
+    status: Status
+    path: np.ndarray            # (n, d) start -> goal region; empty if start/goal invalid
+    cost: float                 # path length if solved, else inf
+    stats: Stats
+    tree: TreeSnapshot
+    goal_distance: float = field(default=float("inf"))  # from the path's end to the goal centre
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.EXACT

@@ -1,0 +1,239 @@
+"""RRT* (Karaman & Frazzoli 2011) as OMPL implements it, with a pluggable steer.
+
+Per iteration: sample ``x_rand`` (the goal with probability ``goal_bias``), find
+the nearest node, steer toward ``x_rand`` by at most ``step_size``, check that
+motion, take the k-nearest nodes of the new point (connections limited to
+``step_size``), choose the cheapest valid parent, add the node, then rewire the
+neighbours through it, propagating the cost change to their subtrees.
+
+The loop is dimension-generic; the collision checker decides what is valid.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate
+from .collision import CollisionChecker, make_checker
+from .exceptions import InvalidInputError, InvalidTypeError
+from .neighbors import IncrementalKDTree
+from .problem import PlanResult, Problem, Stats, Status
+from .steering import Steer
+from .tree import SearchTree
+
+#: Default steering range as a fraction of the world's diagonal (OMPL's default range is 0.2x the maximum extent).
+STEP_FRACTION = 0.2
+#: RRT*'s rewiring factor: OMPL multiplies the lower bound on k_rrt by this.
+REWIRE_FACTOR = 1.1
+#: Samples drawn (and their nearest neighbours looked up) per batch.
+SAMPLE_CHUNK = 64
+#: A rewire must save more than this much cost (guards against float ties and cycles).
+COST_EPS = 1e-9
+
+
+def k_rrt(dim: int, rewire_factor: float = REWIRE_FACTOR) -> float:
+    """Constant of k-nearest RRT*: ``k_rrt > 2^(d+1) e (1 + 1/d)``.
+
+    Karaman & Frazzoli, "Sampling-based algorithms for optimal motion planning",
+    IJRR 2011, Thm. 38; OMPL ``RRTstar::calculateRewiringLowerBounds``.
+    """
+    return rewire_factor * (2.0 ** (dim + 1)) * math.e * (1.0 + 1.0 / dim)
+
+
+def rewire_neighbors(n_nodes: int, k_constant: float) -> int:
+    """Size of the near set with ``n_nodes`` in the tree: ``ceil(k_rrt * ln(n + 1))`` (OMPL)."""
+    return int(math.ceil(k_constant * math.log(n_nodes + 1)))
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Every knob of one planning run, validated in one place."""
+
+    max_samples: int = 1000
+    step_size: float | None = None   # None: STEP_FRACTION x the world's diagonal
+    goal_bias: float = 0.05
+    k: int = 10                      # candidates per expansion (model-guided steering only)
+    seed: int | None = None
+    time_limit: float | None = None  # seconds; None: no limit
+
+    def __post_init__(self) -> None:
+        _validate.integer("max_samples", self.max_samples, minimum=1)
+        _validate.real("step_size", self.step_size, minimum=0.0, strict=True, allow_none=True)
+        _validate.probability("goal_bias", self.goal_bias)
+        _validate.integer("k", self.k, minimum=1)
+        _validate.integer("seed", self.seed, minimum=0, allow_none=True)
+        _validate.real("time_limit", self.time_limit, minimum=0.0, strict=True, allow_none=True)
+
+
+def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: float | None = None,
+         k: int = 10, goal_bias: float = 0.05, seed: int | None = None,
+         time_limit: float | None = None, collision: str = "vector",
+         steer: Steer | None = None) -> PlanResult:
+    """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
+
+    ``max_samples`` counts iterations (one ``x_rand`` each). ``step_size`` defaults
+    to 0.2x the world's diagonal. ``collision`` picks the backend ("vector" or
+    "fcl"); ``steer`` replaces the steering object outright. Deterministic for a
+    given ``seed``.
+    """
+    if not isinstance(problem, Problem):
+        raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
+    config = PlannerConfig(max_samples=max_samples, step_size=step_size, goal_bias=goal_bias,
+                           k=k, seed=seed, time_limit=time_limit)
+    if steer is None:
+        steer = Steer() if model is None else _model_steer(model, config.k)
+    elif model is not None:
+        raise InvalidInputError("pass either model= or steer=, not both")
+    checker = make_checker(problem.world, problem.robot_radius, collision)
+    step = config.step_size if config.step_size is not None else STEP_FRACTION * problem.world.diagonal
+    return RRTStar(problem, checker, steer, step, config).solve()
+
+
+def _model_steer(model, k: int) -> Steer:
+    from .steering import ModelSteer  # added with the sequence models
+
+    return ModelSteer(model, k=k)
+
+
+class RRTStar:
+    """One run of RRT* on a problem; ``solve()`` returns the :class:`PlanResult`."""
+
+    def __init__(self, problem: Problem, checker: CollisionChecker, steer: Steer,
+                 step_size: float, config: PlannerConfig) -> None:
+        self.problem = problem
+        self.checker = checker
+        self.steer = steer
+        self.step_size = float(step_size)
+        self.config = config
+
+    def solve(self) -> PlanResult:
+        p, cfg, checker = self.problem, self.config, self.checker
+        dim = p.dim
+        checker.reset_counts()
+        tree = SearchTree(p.start, capacity=min(cfg.max_samples + 1, 1 << 16))
+        if not checker.state_valid(p.start):
+            return self._result(Status.INVALID_START, tree, None, 0, 0, 0, 0.0, None)
+        if not checker.state_valid(p.goal):
+            return self._result(Status.INVALID_GOAL, tree, None, 0, 0, 0, 0.0, None)
+
+        rng = np.random.default_rng(cfg.seed)
+        sample_rng, steer_rng = rng.spawn(2)
+        index = IncrementalKDTree(dim)
+        index.add(p.start)
+        steer = self.steer
+        steer.bind(tree, self.step_size, steer_rng, p)
+        tracks = steer.tracks_nodes
+        if tracks:
+            steer.node_added(tree, 0)
+
+        goal, goal_r2 = p.goal, p.goal_radius ** 2
+        low, high = p.world.low, p.world.high
+        step = self.step_size
+        k_const = k_rrt(dim)
+        motion_valid, motions_valid = checker.motion_valid, checker.motions_valid
+        goal_nodes: list[int] = []
+        first_solution = None
+        diff = p.start - goal
+        closest, closest_d2 = 0, float(diff @ diff)
+        if closest_d2 <= goal_r2:
+            goal_nodes.append(0)
+            first_solution = 0
+        valid = rejected = samples = 0
+        deadline = None if cfg.time_limit is None else time.perf_counter() + cfg.time_limit
+        t0 = time.perf_counter()
+
+        while samples < cfg.max_samples:
+            m = min(SAMPLE_CHUNK, cfg.max_samples - samples)
+            x_rands = sample_rng.uniform(low, high, size=(m, dim))
+            x_rands[sample_rng.random(m) < cfg.goal_bias] = goal
+            lookahead = index.lookahead(x_rands)
+            for j in range(m):
+                if deadline is not None and time.perf_counter() > deadline:
+                    break
+                samples += 1
+                i_near = lookahead.nearest(j)
+                x_new = steer.propose(tree, i_near, x_rands[j])
+                x_near = tree.nodes[i_near]
+                if not motion_valid(x_near, x_new):
+                    rejected += 1
+                    continue
+                valid += 1
+                d = x_new - x_near
+                d_near = math.sqrt(d @ d)
+                if d_near == 0.0:  # x_new is already a node: nothing to add
+                    continue
+                near, dist = index.k_nearest(x_new, rewire_neighbors(tree.n, k_const), step)
+                costs, nodes = tree.costs, tree.nodes
+
+                # choose parent: cheapest valid among neighbours cheaper than via x_near
+                parent, cost = i_near, costs[i_near] + d_near
+                via = costs[near] + dist
+                cheaper = np.flatnonzero(via < cost - COST_EPS)
+                if cheaper.size:
+                    order = cheaper[np.argsort(via[cheaper])]
+                    lo, size = 0, 1
+                    while lo < order.size:  # lazily, in growing batches, in cost order
+                        batch = order[lo:lo + size]
+                        ok = motions_valid(nodes[near[batch]], x_new)
+                        if ok.any():
+                            best = batch[int(ok.argmax())]
+                            parent, cost = int(near[best]), float(via[best])
+                            break
+                        lo, size = lo + size, size * 4
+
+                i_new = tree.add(x_new, parent, cost)
+                index.add(x_new)
+                if tracks:
+                    steer.node_added(tree, i_new)
+                d = x_new - goal
+                d2 = float(d @ d)
+                if d2 <= goal_r2:
+                    goal_nodes.append(i_new)
+                    if first_solution is None:
+                        first_solution = samples
+                if d2 < closest_d2:
+                    closest, closest_d2 = i_new, d2
+
+                # rewire: neighbours that get cheaper through the new node
+                costs = tree.costs
+                through = cost + dist
+                better = np.flatnonzero(through < costs[near] - COST_EPS)
+                if better.size:
+                    targets = near[better]
+                    ok = motions_valid(x_new, tree.nodes[targets])
+                    for t, c in zip(targets[ok].tolist(), through[better][ok].tolist()):
+                        if c < costs[t] - COST_EPS:  # an earlier rewire may have lowered it
+                            moved = tree.reparent(t, i_new, c)
+                            if tracks:
+                                steer.parents_changed(tree, moved)
+            else:
+                continue
+            break  # the deadline passed
+
+        elapsed = time.perf_counter() - t0
+        if goal_nodes:
+            ids = np.asarray(goal_nodes)
+            end = int(ids[np.argmin(tree.costs[ids])])
+            status = Status.EXACT
+        else:
+            end, status = closest, Status.APPROXIMATE
+        return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution)
+
+    def _result(self, status: Status, tree: SearchTree, end: int | None, samples: int,
+                valid: int, rejected: int, elapsed: float, first: int | None) -> PlanResult:
+        c = self.checker
+        stats = Stats(samples=samples, valid_moves=valid, rejected_moves=rejected,
+                      collision_checks=c.checks, nodes=tree.n, time_s=elapsed,
+                      first_solution_sample=first, state_checks=c.state_checks,
+                      motion_checks=c.motion_checks)
+        if end is None:
+            path = np.empty((0, self.problem.dim))
+            return PlanResult(status, path, math.inf, stats, tree.snapshot())
+        path = tree.path_to(end)
+        gd = float(np.linalg.norm(path[-1] - self.problem.goal))
+        cost = float(tree.costs[end]) if status is Status.EXACT else math.inf
+        return PlanResult(status, path, cost, stats, tree.snapshot(), goal_distance=gd)

@@ -1,0 +1,176 @@
+"""The world a robot plans in: axis-aligned bounds plus polygonal obstacles.
+
+Obstacles are shapely geometries. The world keeps their union, because every
+collision backend reasons about "inside any obstacle", and a union makes that a
+single, non-overlapping geometry (a point is inside it iff a ray from the point
+crosses its boundary an odd number of times).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+import shapely
+import shapely.validation
+from shapely.geometry import MultiPolygon, Polygon, box, mapping, shape
+from shapely.geometry.base import BaseGeometry
+
+from .exceptions import InvalidInputError, InvalidTypeError
+
+
+class World:
+    """Bounds ``[(lo, hi), ...]`` (one pair per dimension) and 2D obstacles.
+
+    Worlds with obstacles are 2D. A world of higher dimension (for planning in a
+    joint configuration space) has bounds only.
+    """
+
+    def __init__(self, bounds: Sequence[Sequence[float]],
+                 obstacles: Iterable[BaseGeometry] = ()) -> None:
+        self.bounds = _check_bounds(bounds)
+        polys = tuple(_check_obstacle(i, g) for i, g in enumerate(obstacles))
+        if polys and self.dim != 2:
+            raise InvalidInputError(
+                f"obstacles are supported in 2D worlds only; these bounds have dim {self.dim}")
+        self.obstacles: tuple[BaseGeometry, ...] = polys
+        self.obstacle_union: BaseGeometry = shapely.union_all(polys) if polys else Polygon()
+
+    # -- geometry -------------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        return self.bounds.shape[0]
+
+    @property
+    def low(self) -> np.ndarray:
+        return self.bounds[:, 0]
+
+    @property
+    def high(self) -> np.ndarray:
+        return self.bounds[:, 1]
+
+    @property
+    def extent(self) -> np.ndarray:
+        return self.bounds[:, 1] - self.bounds[:, 0]
+
+    @property
+    def diagonal(self) -> float:
+        return float(np.linalg.norm(self.extent))
+
+    def in_bounds(self, points: np.ndarray) -> np.ndarray:
+        """(m, d) points -> (m,) bool: inside the closed bounds."""
+        p = np.asarray(points, dtype=float)
+        return np.all((p >= self.low) & (p <= self.high), axis=-1)
+
+    def occupancy(self, resolution: float = 1.0) -> np.ndarray:
+        """Rasterise the obstacles: a bool grid, row 0 at the lower y bound.
+
+        A cell is occupied if an obstacle overlaps the inside of its square
+        (conservative: a free cell is free everywhere; mere edge contact does not count).
+        """
+        if self.dim != 2:
+            raise InvalidInputError(f"occupancy needs a 2D world, this one has dim {self.dim}")
+        if not resolution > 0:
+            raise InvalidInputError(f"resolution must be > 0, got {resolution!r}")
+        nx, ny = (np.ceil(self.extent / resolution - 1e-9)).astype(int)
+        grid = np.zeros((ny, nx), dtype=bool)
+        if not self.obstacles:
+            return grid
+        xs = self.low[0] + resolution * np.arange(nx)
+        ys = self.low[1] + resolution * np.arange(ny)
+        gx, gy = np.meshgrid(xs, ys)
+        eps = 1e-9 * resolution
+        cells = shapely.box(gx + eps, gy + eps, gx + resolution - eps, gy + resolution - eps)
+        shapely.prepare(self.obstacle_union)
+        grid[:] = shapely.intersects(self.obstacle_union, cells)
+        return grid
+
+    # -- constructors ---------------------------------------------------------------
+    @classmethod
+    def from_occupancy(cls, grid: np.ndarray, resolution: float = 1.0,
+                       origin: Sequence[float] = (0.0, 0.0)) -> World:
+        """A world from a 2-D bool grid (row 0 at ``y = origin[1]``, True = occupied)."""
+        g = np.asarray(grid)
+        if g.ndim != 2 or g.size == 0:
+            raise InvalidInputError(f"grid must be a non-empty 2-D array, got shape {g.shape}")
+        if g.dtype != bool:
+            if not np.isin(g, (0, 1)).all():
+                raise InvalidInputError("grid must be boolean (or 0/1); got other values")
+            g = g.astype(bool)
+        if not (np.isscalar(resolution) and np.isfinite(resolution) and resolution > 0):
+            raise InvalidInputError(f"resolution must be a finite number > 0, got {resolution!r}")
+        ox, oy = (float(v) for v in origin)
+        ny, nx = g.shape
+        rects = []
+        for row in range(ny):  # merge each row's runs of occupied cells into one box
+            padded = np.concatenate(([0], g[row].astype(np.int8), [0]))
+            edges = np.flatnonzero(np.diff(padded))
+            for j0, j1 in zip(edges[::2], edges[1::2]):
+                rects.append(box(ox + j0 * resolution, oy + row * resolution,
+                                 ox + j1 * resolution, oy + (row + 1) * resolution))
+        obstacles = [shapely.union_all(rects)] if rects else []
+        bounds = [(ox, ox + nx * resolution), (oy, oy + ny * resolution)]
+        return cls(bounds, _polygons(obstacles))
+
+    def to_dict(self) -> dict:
+        return {"bounds": self.bounds.tolist(),
+                "obstacles": [mapping(g) for g in self.obstacles]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> World:
+        try:
+            return cls(data["bounds"], [shape(o) for o in data.get("obstacles", [])])
+        except (KeyError, TypeError, AttributeError, ValueError) as exc:
+            if isinstance(exc, (InvalidInputError, InvalidTypeError)):
+                raise
+            raise InvalidInputError(f"not a valid world description: {exc}") from exc
+
+    def __repr__(self) -> str:
+        return f"World(bounds={self.bounds.tolist()}, obstacles={len(self.obstacles)})"
+
+
+def load_world_file(path: str | Path) -> dict:
+    """Read a JSON world file: ``{"bounds", "obstacles" (GeoJSON), "start", "goal", ...}``."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidInputError(f"cannot read world file {str(path)!r}: {exc}") from exc
+
+
+def _check_bounds(bounds: object) -> np.ndarray:
+    try:
+        b = np.asarray(bounds, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTypeError(f"bounds must be a sequence of (low, high) pairs, got {bounds!r}") from None
+    if b.ndim != 2 or b.shape[1] != 2 or b.shape[0] < 2:
+        raise InvalidInputError(
+            f"bounds must be [(low, high), ...] for at least 2 dimensions, got {bounds!r}")
+    if not np.all(np.isfinite(b)):
+        raise InvalidInputError(f"bounds must be finite, got {bounds!r}")
+    bad = np.flatnonzero(b[:, 1] <= b[:, 0])
+    if bad.size:
+        i = int(bad[0])
+        raise InvalidInputError(
+            f"bounds for dimension {i} are empty or inverted: low={b[i, 0]}, high={b[i, 1]}")
+    return b
+
+
+def _check_obstacle(i: int, geom: object) -> BaseGeometry:
+    if not isinstance(geom, (Polygon, MultiPolygon)):
+        raise InvalidTypeError(
+            f"obstacle {i} must be a shapely Polygon or MultiPolygon, got {type(geom).__name__}")
+    if geom.is_empty or geom.area <= 0:
+        raise InvalidInputError(f"obstacle {i} has no area: {geom.wkt[:80]}")
+    if not geom.is_valid:
+        raise InvalidInputError(
+            f"obstacle {i} is not a valid polygon ({shapely.validation.explain_validity(geom)})")
+    coords = shapely.get_coordinates(geom)
+    if not np.all(np.isfinite(coords)):
+        raise InvalidInputError(f"obstacle {i} has non-finite coordinates")
+    return geom
+
+
+def _polygons(geoms: Iterable[BaseGeometry]) -> list[BaseGeometry]:
+    return [g for g in geoms if isinstance(g, (Polygon, MultiPolygon)) and not g.is_empty]
