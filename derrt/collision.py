@@ -39,6 +39,9 @@ class CollisionChecker(ABC):
         self.robot_radius = float(robot_radius)
         self.state_checks = 0
         self.motion_checks = 0
+        self._low, self._high = world.low.copy(), world.high.copy()
+        self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
+        self._has_obstacles = bool(world.obstacles)
 
     @property
     def checks(self) -> int:
@@ -53,26 +56,46 @@ class CollisionChecker(ABC):
         """(m, d) points -> (m,) bool."""
         p = np.atleast_2d(np.asarray(points, dtype=float))
         self.state_checks += len(p)
-        ok = self.world.in_bounds(p)
-        if self.world.obstacles and ok.any():
+        ok = self._in_bounds(p)
+        if self._has_obstacles and ok.any():
             ok[ok] = self._states_clear(p[ok])
         return ok
 
     def motions_valid(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Straight motions a[i] -> b[i] ((m, d) each, or one side a single point) -> (m,) bool."""
-        a, b = np.broadcast_arrays(np.atleast_2d(np.asarray(a, dtype=float)),
-                                   np.atleast_2d(np.asarray(b, dtype=float)))
-        self.motion_checks += len(a)
-        ok = self.world.in_bounds(a) & self.world.in_bounds(b)  # bounds are a box: convex
-        if self.world.obstacles and ok.any():
-            ok[ok] = self._motions_clear(a[ok], b[ok])
+        """Straight motions a[i] -> b[i]: (m, d) each, or one side a single (d,) point -> (m,) bool."""
+        a = np.asarray(a, dtype=float)
+        b = np.asarray(b, dtype=float)
+        m = max(len(a) if a.ndim == 2 else 1, len(b) if b.ndim == 2 else 1)
+        self.motion_checks += m
+        ok = self._in_bounds(a) & self._in_bounds(b)  # the bounds are a box: convex
+        if ok.ndim == 0:
+            ok = np.full(m, bool(ok))
+        if self._has_obstacles and ok.any():
+            a2 = np.broadcast_to(a, (m, a.shape[-1]))
+            b2 = np.broadcast_to(b, (m, b.shape[-1]))
+            ok[ok] = self._motions_clear(a2[ok], b2[ok])
         return ok
 
     def state_valid(self, p: np.ndarray) -> bool:
         return bool(self.states_valid(p)[0])
 
     def motion_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
-        return bool(self.motions_valid(a, b)[0])
+        """One motion; the planner's per-iteration call, so it avoids batch overhead."""
+        self.motion_checks += 1
+        if not (self._point_in_bounds(a) and self._point_in_bounds(b)):
+            return False
+        if not self._has_obstacles:
+            return True
+        return bool(self._motions_clear(a[None], b[None])[0])
+
+    def _in_bounds(self, p: np.ndarray) -> np.ndarray:
+        return ((p >= self._low) & (p <= self._high)).all(axis=-1)
+
+    def _point_in_bounds(self, x: np.ndarray) -> bool:
+        for lo, v, hi in zip(self._low_list, x.tolist(), self._high_list):
+            if not lo <= v <= hi:
+                return False
+        return True
 
     @abstractmethod
     def _states_clear(self, p: np.ndarray) -> np.ndarray:

@@ -22,6 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+
+#: k-nearest asks for a radius this much above the last k-th neighbour distance ...
+HINT_MARGIN = 1.3
+#: ... and widens it by this factor when that held fewer than k points.
+HINT_GROWTH = 1.3
 
 
 @dataclass(frozen=True)
@@ -34,7 +41,7 @@ class _Block:
 class IncrementalKDTree:
     """Points added one at a time; queries return insertion indices and distances."""
 
-    def __init__(self, dim: int, buffer_size: int = 256, capacity: int = 1024) -> None:
+    def __init__(self, dim: int, buffer_size: int = 2048, capacity: int = 1024) -> None:
         self.dim = int(dim)
         self.buffer_size = int(buffer_size)
         self._points = np.empty((max(capacity, 1), self.dim))
@@ -97,20 +104,31 @@ class IncrementalKDTree:
 
     def within(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
         """All points at distance <= r from ``x``: (indices, distances), unordered."""
+        idx, d2 = self._ball(x, r)
+        return idx, np.sqrt(d2)
+
+    def _ball(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        """Radius query returning (indices, squared distances); the k-nearest workhorse."""
+        pts = self._points
         parts = []
         for b in self._blocks:
             found = b.tree.query_ball_point(x, r, return_sorted=False)
             if found:
-                parts.append(np.fromiter(found, np.intp, len(found)) + b.start)
-        if self._buffer_start < self._n:
-            diff = self._points[self._buffer_start:self._n] - x
+                ids = np.fromiter(found, np.intp, len(found))
+                parts.append(ids + b.start if b.start else ids)
+        bs, n = self._buffer_start, self._n
+        if bs < n:
+            diff = pts[bs:n] - x
             d2 = np.einsum("ij,ij->i", diff, diff)
-            parts.append(np.flatnonzero(d2 <= r * r) + self._buffer_start)
+            sel = np.flatnonzero(d2 <= r * r)
+            if not parts:
+                return sel + bs, d2[sel]
+            parts.append(sel + bs)
         if not parts:
             return np.empty(0, np.intp), np.empty(0)
         idx = parts[0] if len(parts) == 1 else np.concatenate(parts)
-        diff = self._points[idx] - x
-        return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        diff = pts.take(idx, axis=0) - x
+        return idx, np.einsum("ij,ij->i", diff, diff)
 
     def k_nearest(self, x: np.ndarray, k: int, max_radius: float = np.inf
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -124,25 +142,30 @@ class IncrementalKDTree:
         """
         if k <= 0 or self._n == 0:
             return np.empty(0, np.intp), np.empty(0)
-        if k >= self._n and not np.isfinite(max_radius):
-            idx = np.arange(self._n)
-            diff = self._points[: self._n] - x
-            return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+        if not np.isfinite(max_radius):
+            if k >= self._n:
+                idx = np.arange(self._n)
+                diff = self._points[: self._n] - x
+                return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+            if not np.isfinite(self._radius_hint):
+                idx, dist = self._k_nearest_unbounded(x, k)
+                keep = np.argpartition(dist, k - 1)[:k]
+                self._radius_hint = float(dist[keep].max())
+                return idx[keep], dist[keep]
         r = min(self._radius_hint, max_radius)
         while True:
-            if np.isfinite(r):
-                idx, dist = self.within(x, r)
-            else:  # unbounded and no estimate yet: ask the blocks for k each
-                idx, dist = self._k_nearest_unbounded(x, k)
+            idx, d2 = self._ball(x, r)
             if len(idx) >= k:
                 if len(idx) > k:
-                    keep = np.argpartition(dist, k - 1)[:k]
-                    idx, dist = idx[keep], dist[keep]
-                self._radius_hint = 1.25 * float(dist.max()) if dist.max() > 0 else self._radius_hint
-                return idx, dist
+                    keep = np.argpartition(d2, k - 1)[:k]
+                    idx, d2 = idx[keep], d2[keep]
+                dk = float(np.sqrt(d2.max()))
+                if dk > 0:
+                    self._radius_hint = HINT_MARGIN * dk
+                return idx, np.sqrt(d2)
             if r >= max_radius:
-                return idx, dist
-            r = min(max_radius, 2.0 * r if len(idx) else 4.0 * r)
+                return idx, np.sqrt(d2)
+            r = min(max_radius, HINT_GROWTH * r)
 
     def _k_nearest_unbounded(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         ids, ds = [], []
@@ -251,5 +274,4 @@ class BruteForceIndex:
 
 
 def _squared_distances(q: np.ndarray, p: np.ndarray) -> np.ndarray:
-    diff = q[:, None, :] - p[None, :, :]
-    return np.einsum("ijk,ijk->ij", diff, diff)
+    return cdist(q, p, "sqeuclidean")

@@ -115,6 +115,7 @@ class RRTStar:
         dim = p.dim
         checker.reset_counts()
         tree = SearchTree(p.start, capacity=min(cfg.max_samples + 1, 1 << 16))
+        self.tree = tree
         if not checker.state_valid(p.start):
             return self._result(Status.INVALID_START, tree, None, 0, 0, 0, 0.0, None)
         if not checker.state_valid(p.goal):
@@ -133,6 +134,7 @@ class RRTStar:
         goal, goal_r2 = p.goal, p.goal_radius ** 2
         low, high = p.world.low, p.world.high
         step = self.step_size
+        reach = step * (1.0 + 1e-9)  # connections up to step_size, float round-off included
         k_const = k_rrt(dim)
         motion_valid, motions_valid = checker.motion_valid, checker.motions_valid
         goal_nodes: list[int] = []
@@ -166,24 +168,19 @@ class RRTStar:
                 d_near = math.sqrt(d @ d)
                 if d_near == 0.0:  # x_new is already a node: nothing to add
                     continue
-                near, dist = index.k_nearest(x_new, rewire_neighbors(tree.n, k_const), step)
+                near, dist = index.k_nearest(x_new, rewire_neighbors(tree.n, k_const), reach)
                 costs, nodes = tree.costs, tree.nodes
 
-                # choose parent: cheapest valid among neighbours cheaper than via x_near
+                # choose parent: the cheapest neighbour whose edge is valid; x_near is
+                # known valid, so only neighbours cheaper than it need a check
                 parent, cost = i_near, costs[i_near] + d_near
                 via = costs[near] + dist
-                cheaper = np.flatnonzero(via < cost - COST_EPS)
-                if cheaper.size:
-                    order = cheaper[np.argsort(via[cheaper])]
-                    lo, size = 0, 1
-                    while lo < order.size:  # lazily, in growing batches, in cost order
-                        batch = order[lo:lo + size]
-                        ok = motions_valid(nodes[near[batch]], x_new)
-                        if ok.any():
-                            best = batch[int(ok.argmax())]
-                            parent, cost = int(near[best]), float(via[best])
-                            break
-                        lo, size = lo + size, size * 4
+                best = int(via.argmin()) if via.size else 0
+                if via.size and via[best] < cost - COST_EPS:
+                    if motion_valid(nodes[near[best]], x_new):  # the usual case
+                        parent, cost = int(near[best]), float(via[best])
+                    else:
+                        parent, cost = self._cheapest_valid_parent(near, via, x_new, parent, cost)
 
                 i_new = tree.add(x_new, parent, cost)
                 index.add(x_new)
@@ -222,6 +219,27 @@ class RRTStar:
         else:
             end, status = closest, Status.APPROXIMATE
         return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution)
+
+    def _cheapest_valid_parent(self, near: np.ndarray, via: np.ndarray, x_new: np.ndarray,
+                               parent: int, cost: float) -> tuple[int, float]:
+        """Lazy choose-parent: check candidates in cost order, in growing batches.
+
+        The cheapest one was already found invalid. Batches (4, 16, 64, ...) keep
+        the number of checks close to a one-by-one lazy search while letting the
+        collision backend vectorise.
+        """
+        cheaper = np.flatnonzero(via < cost - COST_EPS)
+        order = cheaper[np.argsort(via[cheaper])][1:]
+        nodes = self.tree.nodes
+        lo, size = 0, 4
+        while lo < order.size:
+            batch = order[lo:lo + size]
+            ok = self.checker.motions_valid(nodes[near[batch]], x_new)
+            if ok.any():
+                best = batch[int(ok.argmax())]
+                return int(near[best]), float(via[best])
+            lo, size = lo + size, size * 4
+        return parent, cost
 
     def _result(self, status: Status, tree: SearchTree, end: int | None, samples: int,
                 valid: int, rejected: int, elapsed: float, first: int | None) -> PlanResult:
