@@ -26,7 +26,9 @@ from shapely.geometry import MultiPolygon, Polygon
 from .exceptions import InvalidInputError
 from .world import World
 
-BACKENDS = ("vector", "fcl")
+BACKENDS = ("auto", "vector", "fcl")
+#: In the "auto" backend, batches at least this large go to NumPy, smaller ones to FCL.
+AUTO_BATCH = 4
 
 
 class CollisionChecker(ABC):
@@ -106,8 +108,10 @@ class CollisionChecker(ABC):
         """In-bounds motions -> the swept disc touches no obstacle."""
 
 
-def make_checker(world: World, robot_radius: float = 0.0, backend: str = "vector") -> CollisionChecker:
+def make_checker(world: World, robot_radius: float = 0.0, backend: str = "auto") -> CollisionChecker:
     """The collision checker named ``backend`` (one of :data:`BACKENDS`)."""
+    if backend == "auto":
+        return AutoChecker(world, robot_radius)
     if backend == "vector":
         return VectorChecker(world, robot_radius)
     if backend == "fcl":
@@ -115,40 +119,128 @@ def make_checker(world: World, robot_radius: float = 0.0, backend: str = "vector
     raise InvalidInputError(f"unknown collision backend {backend!r}; valid backends are {BACKENDS!r}")
 
 
+class AutoChecker(CollisionChecker):
+    """Each query to the backend that answers it fastest; both are exact and agree.
+
+    A single motion costs about 14 us through FCL and 45 us through NumPy (whose
+    cost is mostly per-call overhead), while a batch costs about 3-8 us per motion
+    through NumPy and 11 us through FCL (see docs/benchmarks.md). So single checks
+    and small batches go to FCL, larger batches to NumPy.
+    """
+
+    def __init__(self, world: World, robot_radius: float = 0.0) -> None:
+        super().__init__(world, robot_radius)
+        self.vector = VectorChecker(world, robot_radius)
+        self.fcl = FCLChecker(world, robot_radius)
+
+    def _states_clear(self, p: np.ndarray) -> np.ndarray:
+        backend = self.vector if len(p) >= AUTO_BATCH else self.fcl
+        return backend._states_clear(p)
+
+    def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        backend = self.vector if len(a) >= AUTO_BATCH else self.fcl
+        return backend._motions_clear(a, b)
+
+
 # --------------------------------------------------------------------------------------
 # NumPy backend
 # --------------------------------------------------------------------------------------
 class VectorChecker(CollisionChecker):
-    """Exact 2D checks against the obstacles' boundary edges, vectorised over a batch."""
+    """Exact 2D checks against the obstacles' boundary edges, vectorised over a batch.
+
+    Edges are kept in groups of :data:`EDGE_GROUP` consecutive edges of one ring,
+    each with a bounding box. A batch is first matched against group boxes (the
+    broad phase), then against the edges of the groups it overlaps.
+    """
 
     def __init__(self, world: World, robot_radius: float = 0.0) -> None:
         super().__init__(world, robot_radius)
         self.edges_a, self.edges_b = boundary_edges(world.obstacle_union)  # (E, 2) each
-        lo = np.minimum(self.edges_a, self.edges_b) - self.robot_radius
-        hi = np.maximum(self.edges_a, self.edges_b) + self.robot_radius
-        self._edge_lo, self._edge_hi = lo, hi
+        self._ga, self._gb = group_edges(world.obstacle_union, EDGE_GROUP)  # (G, EDGE_GROUP, 2)
+        with np.errstate(invalid="ignore"):
+            lo = np.fmin(np.nanmin(self._ga, axis=1), np.nanmin(self._gb, axis=1))
+            hi = np.fmax(np.nanmax(self._ga, axis=1), np.nanmax(self._gb, axis=1))
+        self._group_lo, self._group_hi = lo, hi                    # exact boxes (ray test)
+        self._reach_lo, self._reach_hi = lo - self.robot_radius, hi + self.robot_radius
+
+    def _inside(self, p: np.ndarray) -> np.ndarray:
+        """Points inside an obstacle: even-odd rule over the groups a +x ray can cross."""
+        ray = ((p[:, None, 1] >= self._group_lo[None, :, 1]) & (p[:, None, 1] <= self._group_hi[None, :, 1])
+               & (p[:, None, 0] <= self._group_hi[None, :, 0]))
+        inside = np.zeros(len(p), dtype=bool)
+        if not ray.any():
+            return inside
+        pt, grp = np.nonzero(ray)
+        if pt.size:
+            crossings = ray_crossings(p[pt], self._ga[grp], self._gb[grp])   # (P,)
+            odd = np.bincount(pt, weights=crossings, minlength=len(p)) % 2 == 1
+            inside |= odd
+        return inside
+
+    def _near_edges(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Segments a-b (points when a is b) passing within robot_radius of an edge."""
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        overlap = ((lo[:, None, 0] <= self._reach_hi[None, :, 0]) & (hi[:, None, 0] >= self._reach_lo[None, :, 0])
+                   & (lo[:, None, 1] <= self._reach_hi[None, :, 1]) & (hi[:, None, 1] >= self._reach_lo[None, :, 1]))
+        hit = np.zeros(len(a), dtype=bool)
+        if not overlap.any():
+            return hit
+        seg, grp = np.nonzero(overlap)
+        if seg.size:
+            g = self._ga.shape[1]
+            d = segment_segment_distance(np.repeat(a[seg], g, axis=0), np.repeat(b[seg], g, axis=0),
+                                         self._ga[grp].reshape(-1, 2), self._gb[grp].reshape(-1, 2))
+            close = (d <= self.robot_radius).reshape(-1, g).any(axis=1)   # NaN padding: False
+            hit[seg[close]] = True
+        return hit
 
     def _states_clear(self, p: np.ndarray) -> np.ndarray:
-        inside = points_in_rings(p, self.edges_a, self.edges_b)
-        near = point_segment_distance(p[:, None, :], self.edges_a, self.edges_b).min(axis=1)
-        return ~inside & (near > self.robot_radius)
+        return ~(self._inside(p) | self._near_edges(p, p))
 
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        clear = ~points_in_rings(a, self.edges_a, self.edges_b)
-        # broad phase: segment bounding boxes against edge boxes (already grown by r)
-        lo = np.minimum(a, b)
-        hi = np.maximum(a, b)
-        overlap = ((lo[:, None, 0] <= self._edge_hi[None, :, 0])
-                   & (hi[:, None, 0] >= self._edge_lo[None, :, 0])
-                   & (lo[:, None, 1] <= self._edge_hi[None, :, 1])
-                   & (hi[:, None, 1] >= self._edge_lo[None, :, 1]))
-        seg, edge = np.nonzero(overlap)
-        if seg.size:
-            d = segment_segment_distance(a[seg], b[seg], self.edges_a[edge], self.edges_b[edge])
-            hit = np.zeros(len(a), dtype=bool)
-            hit[seg[d <= self.robot_radius]] = True
-            clear &= ~hit
-        return clear
+        # clear of every edge and starting outside => wholly outside
+        return ~(self._inside(a) | self._near_edges(a, b))
+
+
+#: Edges per broad-phase group in :class:`VectorChecker`.
+EDGE_GROUP = 8
+
+
+def group_edges(geom: shapely.Geometry, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Boundary edges in groups of ``size`` consecutive edges of one ring, NaN-padded.
+
+    Returns starts and ends, each ``(G, size, 2)``.
+    """
+    ga, gb = [], []
+    polys = geom.geoms if isinstance(geom, MultiPolygon) else [geom]
+    for poly in polys:
+        if poly.is_empty:
+            continue
+        for ring in (poly.exterior, *poly.interiors):
+            c = np.asarray(ring.coords, dtype=float)
+            a, b = c[:-1], c[1:]
+            pad = (-len(a)) % size
+            a = np.vstack([a, np.full((pad, 2), np.nan)])
+            b = np.vstack([b, np.full((pad, 2), np.nan)])
+            ga.append(a.reshape(-1, size, 2))
+            gb.append(b.reshape(-1, size, 2))
+    if not ga:
+        return np.empty((0, size, 2)), np.empty((0, size, 2))
+    return np.concatenate(ga), np.concatenate(gb)
+
+
+def ray_crossings(p: np.ndarray, ga: np.ndarray, gb: np.ndarray) -> np.ndarray:
+    """How many edges of each group (P, g, 2) a ray from p[i] toward +x crosses.
+
+    NaN padding compares False, so padded slots never count.
+    """
+    py = p[:, None, 1]
+    x1, y1, x2, y2 = ga[..., 0], ga[..., 1], gb[..., 0], gb[..., 1]
+    straddle = (y1 > py) != (y2 > py)
+    dy = y2 - y1
+    x_cross = np.divide((py - y1) * (x2 - x1), dy, out=np.full(dy.shape, -np.inf), where=straddle)
+    x_cross += x1
+    return np.count_nonzero(p[:, None, 0] < x_cross, axis=1)
 
 
 def boundary_edges(geom: shapely.Geometry) -> tuple[np.ndarray, np.ndarray]:
@@ -199,18 +291,35 @@ def segment_segment_distance(p1: np.ndarray, p2: np.ndarray,
     """Distance between 2D segments p1-p2 and q1-q2, pairwise over the first axis.
 
     Zero if they cross properly; otherwise the distance is attained at an endpoint
-    of one of them (this also covers touching and collinear overlap).
+    of one of them (this also covers touching and collinear overlap). The four
+    endpoint-to-segment distances are computed as one stacked batch.
     """
-    def cross(o, u, v):
-        return (u[:, 0] - o[:, 0]) * (v[:, 1] - o[:, 1]) - (u[:, 1] - o[:, 1]) * (v[:, 0] - o[:, 0])
+    n = len(p1)
+    u, v = p2 - p1, q2 - q1
+    # orientation of each segment's endpoints relative to the other segment's line
+    s1 = _cross(v, p1 - q1) * _cross(v, p2 - q1)
+    s2 = _cross(u, q1 - p1) * _cross(u, q2 - p1)
+    proper = (s1 < 0) & (s2 < 0)
+    points = np.concatenate([p1, p2, q1, q2])
+    starts = np.concatenate([q1, q1, p1, p1])
+    dirs = np.concatenate([v, v, u, u])
+    ends = point_segment_distance_along(points, starts, dirs).reshape(4, n).min(axis=0)
+    ends[proper] = 0.0
+    return ends
 
-    d1, d2 = cross(q1, q2, p1), cross(q1, q2, p2)
-    d3, d4 = cross(p1, p2, q1), cross(p1, p2, q2)
-    proper = (d1 * d2 < 0) & (d3 * d4 < 0)
-    ends = np.minimum(
-        np.minimum(point_segment_distance(p1, q1, q2), point_segment_distance(p2, q1, q2)),
-        np.minimum(point_segment_distance(q1, p1, p2), point_segment_distance(q2, p1, p2)))
-    return np.where(proper, 0.0, ends)
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+
+def point_segment_distance_along(p: np.ndarray, a: np.ndarray, ab: np.ndarray) -> np.ndarray:
+    """Distance from (m, 2) points ``p`` to segments from ``a`` along ``ab`` (zero-length allowed)."""
+    apx, apy = p[:, 0] - a[:, 0], p[:, 1] - a[:, 1]
+    abx, aby = ab[:, 0], ab[:, 1]
+    denom = np.maximum(abx * abx + aby * aby, 1e-300)  # zero-length: t = 0 / tiny = 0
+    t = np.minimum(np.maximum((apx * abx + apy * aby) / denom, 0.0), 1.0)
+    ex, ey = apx - t * abx, apy - t * aby
+    return np.sqrt(ex * ex + ey * ey)
 
 
 # --------------------------------------------------------------------------------------

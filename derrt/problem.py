@@ -52,6 +52,27 @@ class Problem:
         d = np.asarray(points, dtype=float) - self.goal
         return np.einsum("...i,...i->...", d, d) <= self.goal_radius ** 2
 
+    def to_dict(self) -> dict:
+        """A JSON-ready description (the world file format of ``derrt plan --world``)."""
+        d = self.world.to_dict()
+        d.update(start=self.start.tolist(), goal=self.goal.tolist(), goal_radius=self.goal_radius,
+                 robot_radius=self.robot_radius)
+        if self.landmarks is not None:
+            d["landmarks"] = self.landmarks.tolist()
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Problem:
+        """Inverse of :meth:`to_dict`; obstacles are GeoJSON geometries."""
+        if not isinstance(data, dict):
+            raise InvalidTypeError(f"a problem description must be a dict, got {type(data).__name__}")
+        missing = [key for key in ("bounds", "start", "goal") if key not in data]
+        if missing:
+            raise InvalidInputError(f"problem description lacks {missing!r}")
+        world = World.from_dict(data)
+        return cls(world, data["start"], data["goal"], goal_radius=data.get("goal_radius", 1.0),
+                   robot_radius=data.get("robot_radius", 0.0), landmarks=data.get("landmarks"))
+
     def __repr__(self) -> str:
         return (f"Problem(world={self.world!r}, start={self.start.tolist()}, goal={self.goal.tolist()}, "
                 f"goal_radius={self.goal_radius}, robot_radius={self.robot_radius})")

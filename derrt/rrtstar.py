@@ -71,13 +71,13 @@ class PlannerConfig:
 
 def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: float | None = None,
          k: int = 10, goal_bias: float = 0.05, seed: int | None = None,
-         time_limit: float | None = None, collision: str = "vector",
+         time_limit: float | None = None, collision: str = "auto",
          steer: Steer | None = None) -> PlanResult:
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
     ``max_samples`` counts iterations (one ``x_rand`` each). ``step_size`` defaults
-    to 0.2x the world's diagonal. ``collision`` picks the backend ("vector" or
-    "fcl"); ``steer`` replaces the steering object outright. Deterministic for a
+    to 0.2x the world's diagonal. ``collision`` picks the backend ("auto",
+    "vector" or "fcl", see :mod:`derrt.collision`); ``steer`` replaces the steering object outright. Deterministic for a
     given ``seed``.
     """
     if not isinstance(problem, Problem):

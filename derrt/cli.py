@@ -1,0 +1,60 @@
+"""The ``derrt`` command line: ``derrt plan`` plans on a demo world or a world file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .envs import DEMOS, demo
+from .exceptions import DerrtError
+from .problem import Problem
+from .rrtstar import plan
+from .world import load_world_file
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="derrt", description="Learned sampling-based motion planning.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="plan with RRT* and draw the tree and path")
+    p.add_argument("--world", default="forest",
+                   help=f"a demo world ({', '.join(sorted(DEMOS))}) or a JSON world file")
+    p.add_argument("--samples", type=int, default=3000, help="planner iterations (default 3000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--step-size", type=float, default=None, help="steering range (default: the world's)")
+    p.add_argument("--goal-bias", type=float, default=0.05)
+    p.add_argument("--collision", choices=("auto", "vector", "fcl"), default="auto")
+    p.add_argument("--out", default=None, help="write a picture of the tree and path here (PNG)")
+    args = parser.parse_args(argv)
+    try:
+        return _plan(args)
+    except DerrtError as exc:
+        print(f"derrt: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _plan(args: argparse.Namespace) -> int:
+    if args.world in DEMOS:
+        scenario = demo(args.world)
+        problem, step = scenario.problem, scenario.step_size
+    else:
+        data = load_world_file(args.world)
+        problem, step = Problem.from_dict(data), data.get("step_size")
+    step = args.step_size if args.step_size is not None else step
+    result = plan(problem, max_samples=args.samples, seed=args.seed, step_size=step,
+                  goal_bias=args.goal_bias, collision=args.collision)
+    s = result.stats
+    cost = f"{result.cost:.3f}" if result.solved else "inf"
+    print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "
+          f"valid_moves={s.valid_moves} rejected_moves={s.rejected_moves} "
+          f"collision_checks={s.collision_checks} time={s.time_s:.3f}s "
+          f"first_solution_sample={s.first_solution_sample}")
+    if args.out:
+        from .viz import plot
+
+        plot(result, problem, path=args.out)
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,10 @@
+"""Planning problems: built-in demo worlds now, the paper's generators as they arrive.
+
+Every generator returns a :class:`Scenario` -- a :class:`derrt.Problem` plus the
+planner settings the scenario is meant to be run with.
+"""
+
+from .demo import DEMOS, demo
+from .scenario import Scenario
+
+__all__ = ["DEMOS", "Scenario", "demo"]
