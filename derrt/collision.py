@@ -28,7 +28,7 @@ from .world import World
 
 BACKENDS = ("auto", "vector", "fcl")
 #: In the "auto" backend, batches at least this large go to NumPy, smaller ones to FCL.
-AUTO_BATCH = 4
+AUTO_BATCH = 12
 
 
 class CollisionChecker(ABC):
@@ -122,10 +122,10 @@ def make_checker(world: World, robot_radius: float = 0.0, backend: str = "auto")
 class AutoChecker(CollisionChecker):
     """Each query to the backend that answers it fastest; both are exact and agree.
 
-    A single motion costs about 14 us through FCL and 45 us through NumPy (whose
-    cost is mostly per-call overhead), while a batch costs about 3-8 us per motion
-    through NumPy and 11 us through FCL (see docs/benchmarks.md). So single checks
-    and small batches go to FCL, larger batches to NumPy.
+    A single motion costs about 14 us through FCL and 45 us through NumPy (mostly
+    per-call overhead), while FCL costs about 11 us per motion at any batch size and
+    NumPy's per-motion cost falls to 2-8 us in large batches; they break even near
+    8-16 motions (docs/benchmarks.md). Smaller batches go to FCL, larger to NumPy.
     """
 
     def __init__(self, world: World, robot_radius: float = 0.0) -> None:
@@ -333,7 +333,10 @@ class FCLChecker(CollisionChecker):
         import fcl  # imported here so the NumPy backend never needs the extension
 
         self._fcl = fcl
-        self._half_height = 1.0 + 2.0 * self.robot_radius  # prisms taller than the robot
+        # FCL reports exact contact as free; a margin far below any meaningful
+        # distance makes contact a collision, as in the NumPy backend (d <= r).
+        self._radius = self.robot_radius + 1e-9 * max(1.0, world.diagonal)
+        self._half_height = 1.0 + 2.0 * self._radius  # prisms taller than the robot
         self._objects = [fcl.CollisionObject(g, fcl.Transform())
                          for g in _convex_prisms(world.obstacle_union, self._half_height, fcl)]
         self._manager = fcl.DynamicAABBTreeCollisionManager()
@@ -349,7 +352,7 @@ class FCLChecker(CollisionChecker):
         return bool(data.result.is_collision)
 
     def _states_clear(self, p: np.ndarray) -> np.ndarray:
-        sphere = self._fcl.Sphere(self.robot_radius)
+        sphere = self._fcl.Sphere(self._radius)
         return np.array([not self._collides(sphere, None, x) for x in p], dtype=bool)
 
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -358,12 +361,12 @@ class FCLChecker(CollisionChecker):
             u = e - s
             length = float(np.hypot(u[0], u[1]))
             if length == 0.0:
-                out[i] = not self._collides(self._fcl.Sphere(self.robot_radius), None, s)
+                out[i] = not self._collides(self._fcl.Sphere(self._radius), None, s)
                 continue
             ux, uy = u / length
             # columns: local x, y, z axes in the world; local z (the capsule's axis) -> u
             rot = np.array([[0.0, -uy, ux], [0.0, ux, uy], [-1.0, 0.0, 0.0]])
-            capsule = self._fcl.Capsule(self.robot_radius, length)
+            capsule = self._fcl.Capsule(self._radius, length)
             out[i] = not self._collides(capsule, rot, (s + e) / 2.0)
         return out
 

@@ -49,6 +49,14 @@ def rewire_neighbors(n_nodes: int, k_constant: float) -> int:
     return int(math.ceil(k_constant * math.log(n_nodes + 1)))
 
 
+def draw_samples(rng: np.random.Generator, m: int, low: np.ndarray, high: np.ndarray,
+                 goal: np.ndarray, goal_bias: float) -> np.ndarray:
+    """``m`` values of ``x_rand``: uniform in the bounds, the goal with probability ``goal_bias``."""
+    x = rng.uniform(low, high, size=(m, len(low)))
+    x[rng.random(m) < goal_bias] = goal
+    return x
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
     """Every knob of one planning run, validated in one place."""
@@ -150,8 +158,7 @@ class RRTStar:
 
         while samples < cfg.max_samples:
             m = min(SAMPLE_CHUNK, cfg.max_samples - samples)
-            x_rands = sample_rng.uniform(low, high, size=(m, dim))
-            x_rands[sample_rng.random(m) < cfg.goal_bias] = goal
+            x_rands = draw_samples(sample_rng, m, low, high, goal, cfg.goal_bias)
             lookahead = index.lookahead(x_rands)
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:
@@ -200,6 +207,8 @@ class RRTStar:
                 through = cost + dist
                 better = np.flatnonzero(through < costs[near] - COST_EPS)
                 if better.size:
+                    if better.size > 1:  # node order: the result must not depend on the index's
+                        better = better[np.argsort(near[better])]
                     targets = near[better]
                     ok = motions_valid(x_new, tree.nodes[targets])
                     for t, c in zip(targets[ok].tolist(), through[better][ok].tolist()):

@@ -161,11 +161,11 @@ def _check_obstacle(i: int, geom: object) -> BaseGeometry:
     if not isinstance(geom, (Polygon, MultiPolygon)):
         raise InvalidTypeError(
             f"obstacle {i} must be a shapely Polygon or MultiPolygon, got {type(geom).__name__}")
-    if geom.is_empty or geom.area <= 0:
-        raise InvalidInputError(f"obstacle {i} has no area: {geom.wkt[:80]}")
     if not geom.is_valid:
         raise InvalidInputError(
             f"obstacle {i} is not a valid polygon ({shapely.validation.explain_validity(geom)})")
+    if geom.is_empty or geom.area <= 0:
+        raise InvalidInputError(f"obstacle {i} has no area: {geom.wkt[:80]}")
     coords = shapely.get_coordinates(geom)
     if not np.all(np.isfinite(coords)):
         raise InvalidInputError(f"obstacle {i} has non-finite coordinates")

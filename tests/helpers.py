@@ -1,0 +1,106 @@
+"""Shared test helpers: random worlds and checks that do not use derrt's own geometry."""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, box
+from shapely.affinity import rotate
+
+import derrt
+
+def random_world(seed: int, n_obstacles: int | None = None) -> derrt.World:
+    """A world of up to 8 boxes (some rotated) and discs in a random rectangle."""
+    rng = np.random.default_rng(seed)
+    w, h = rng.uniform(20, 60, 2)
+    n = rng.integers(0, 9) if n_obstacles is None else n_obstacles
+    obstacles = []
+    for _ in range(n):
+        cx, cy = rng.uniform(0, w), rng.uniform(0, h)
+        if rng.random() < 0.3:
+            obstacles.append(Point(cx, cy).buffer(rng.uniform(1, 6), quad_segs=6))
+        else:
+            sx, sy = rng.uniform(1, 12, 2)
+            obstacles.append(rotate(box(cx - sx / 2, cy - sy / 2, cx + sx / 2, cy + sy / 2),
+                                    rng.uniform(0, 90)))
+    return derrt.World([(0.0, w), (0.0, h)], obstacles)
+
+
+def random_problem(seed: int, robot_radius: float = 0.0) -> derrt.Problem:
+    rng = np.random.default_rng(seed + 10_000)
+    world = random_world(seed)
+    start = rng.uniform(world.low, world.high)
+    goal = rng.uniform(world.low, world.high)
+    return derrt.Problem(world, start, goal, goal_radius=float(rng.uniform(0.5, 3)),
+                         robot_radius=robot_radius)
+
+
+def segments_clear_exact(problem: derrt.Problem, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Reference motion check by GEOS (shapely): distance from each segment to the obstacles > r."""
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    deg = np.all(a == b, axis=1)
+    if deg.any():
+        lines[deg] = shapely.points(a[deg])
+    union = problem.world.obstacle_union
+    if union.is_empty:
+        return np.ones(len(a), dtype=bool)
+    return shapely.distance(lines, union) > problem.robot_radius
+
+
+def path_clear_sampled(problem: derrt.Problem, path: np.ndarray, spacing: float = 0.02) -> bool:
+    """Fine-resolution check: points every ``spacing`` along the path keep clear by > r."""
+    union = problem.world.obstacle_union
+    pts = [path[:1]]
+    for p, q in zip(path[:-1], path[1:]):
+        n = max(int(np.ceil(np.linalg.norm(q - p) / spacing)), 1)
+        pts.append(p + (q - p) * (np.arange(1, n + 1) / n)[:, None])
+    pts = np.concatenate(pts)
+    if not problem.world.in_bounds(pts).all():
+        return False
+    if union.is_empty:
+        return True
+    d = shapely.distance(shapely.points(pts), union)
+    return bool(np.all(d > problem.robot_radius - 1e-12))
+
+
+def assert_tree_consistent(problem: derrt.Problem, tree: derrt.TreeSnapshot) -> None:
+    """Costs are root-path lengths, the parent graph is a tree, every edge is collision-free."""
+    n = len(tree)
+    assert tree.parents[0] == -1 and tree.costs[0] == 0.0
+    assert np.allclose(tree.nodes[0], problem.start)
+    if n == 1:
+        return
+    child = np.arange(1, n)
+    par = tree.parents[1:]
+    assert np.all((par >= 0) & (par < n))
+    edge = np.linalg.norm(tree.nodes[child] - tree.nodes[par], axis=1)
+    np.testing.assert_allclose(tree.costs[child], tree.costs[par] + edge, rtol=1e-9, atol=1e-9)
+    # every node reaches the root, visiting each node once: no cycles
+    children = [[] for _ in range(n)]
+    for c, p in zip(child.tolist(), par.tolist()):
+        children[p].append(c)
+    seen = np.zeros(n, dtype=bool)
+    stack = [0]
+    while stack:
+        i = stack.pop()
+        assert not seen[i], "cycle in the tree"
+        seen[i] = True
+        stack.extend(children[i])
+    assert seen.all(), "some nodes do not reach the root"
+    assert segments_clear_exact(problem, tree.nodes[par], tree.nodes[child]).all()
+
+
+def assert_valid_solution(problem: derrt.Problem, result: derrt.PlanResult) -> None:
+    path = result.path
+    assert path.ndim == 2 and path.shape[1] == 2 and len(path) >= 1
+    np.testing.assert_allclose(path[0], problem.start)
+    assert np.linalg.norm(path[-1] - problem.goal) <= problem.goal_radius + 1e-12
+    length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    assert abs(result.cost - length) <= 1e-9 * max(1.0, length)
+    if len(path) > 1:
+        assert segments_clear_exact(problem, path[:-1], path[1:]).all()
+    assert path_clear_sampled(problem, path)
+
+
+def line(a, b) -> LineString:
+    return LineString([a, b])

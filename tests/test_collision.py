@@ -1,0 +1,93 @@
+"""Collision backends: each other, GEOS (shapely) and hand-made cases."""
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given
+from hypothesis import strategies as st
+from shapely.geometry import Point, box
+
+from derrt import InvalidInputError, World
+from derrt.collision import make_checker, segment_segment_distance
+
+from .helpers import random_world
+
+
+def _reference(world, r, a, b):
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
+    if world.obstacle_union.is_empty:
+        return world.in_bounds(a) & world.in_bounds(b)
+    return (shapely.distance(lines, world.obstacle_union) > r) & world.in_bounds(a) & world.in_bounds(b)
+
+
+@given(seed=st.integers(0, 5000), r=st.sampled_from([0.0, 0.25, 1.5]))
+def test_backends_agree_with_each_other_and_with_geos(seed, r):
+    world = random_world(seed)
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(world.low - 1, world.high + 1, (200, 2))
+    b = a + rng.normal(0, 6, (200, 2))
+    results = {name: make_checker(world, r, name).motions_valid(a, b) for name in ("vector", "fcl", "auto")}
+    ref = _reference(world, r, a, b)
+    for name, got in results.items():
+        assert np.array_equal(got, ref), name
+    p = rng.uniform(world.low, world.high, (200, 2))
+    states = {name: make_checker(world, r, name).states_valid(p) for name in ("vector", "fcl")}
+    ref_states = ~shapely.dwithin(shapely.points(p), world.obstacle_union, r) \
+        if not world.obstacle_union.is_empty else np.ones(200, bool)
+    for name, got in states.items():
+        assert np.array_equal(got, ref_states), name
+
+
+@pytest.mark.parametrize("backend", ["vector", "fcl", "auto"])
+def test_hand_made_cases(backend):
+    # a square with a square hole; a disc robot of radius 0.5
+    world = World([(0, 20), (0, 20)], [box(5, 5, 15, 15).difference(box(8, 8, 12, 12))])
+    c = make_checker(world, 0.5, backend)
+    ok = c.motions_valid(np.array([[1, 1], [1, 1], [10, 10], [1, 4.4], [1, 4.6], [10, 10], [-1, 1]]),
+                         np.array([[19, 1], [19, 19], [11, 11], [19, 4.4], [19, 4.6], [10, 10], [1, 1]]))
+    #            below   diagonal  in hole  clear 0.6  grazes 0.4  point in hole  out of bounds
+    assert ok.tolist() == [True, False, True, True, False, True, False]
+    assert c.states_valid(np.array([[10, 10], [6, 6], [4.6, 10], [4.4, 10]])).tolist() == \
+        [True, False, False, True]
+    assert c.motion_checks == 7 and c.state_checks == 4 and c.checks == 11
+
+
+def test_a_motion_wholly_inside_an_obstacle_collides():
+    world = World([(0, 10), (0, 10)], [box(2, 2, 8, 8)])
+    for backend in ("vector", "fcl"):
+        assert not make_checker(world, 0.0, backend).motion_valid(np.array([4.0, 4.0]), np.array([5.0, 5.0]))
+
+
+def test_point_robot_touching_a_corner_collides():
+    world = World([(0, 10), (0, 10)], [box(4, 4, 6, 6)])
+    for backend in ("vector", "fcl"):
+        c = make_checker(world, 0.0, backend)
+        assert not c.motion_valid(np.array([3.0, 5.0]), np.array([5.0, 7.0])), backend  # through (4, 6)
+        assert c.motion_valid(np.array([3.0, 5.0]), np.array([3.9, 7.0])), backend
+
+
+def test_segment_distance_matches_geos():
+    rng = np.random.default_rng(0)
+    p1, p2, q1, q2 = (rng.uniform(0, 10, (2000, 2)) for _ in range(4))
+    p2[:50] = p1[:50]  # degenerate segments are points
+    got = segment_segment_distance(p1, p2, q1, q2)
+    lines_p = shapely.linestrings(np.stack([p1, p2], 1))
+    lines_p[:50] = shapely.points(p1[:50])
+    want = shapely.distance(lines_p, shapely.linestrings(np.stack([q1, q2], 1)))
+    np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+def test_concave_obstacle_split_for_fcl():
+    u_shape = box(0, 0, 10, 10).difference(box(3, 3, 7, 10))
+    world = World([(-5, 15), (-5, 15)], [u_shape, Point(12, 12).buffer(1)])
+    v, f = make_checker(world, 0.2, "vector"), make_checker(world, 0.2, "fcl")
+    pts = np.random.default_rng(1).uniform(-5, 15, (500, 2))
+    assert np.array_equal(v.states_valid(pts), f.states_valid(pts))
+
+
+def test_unknown_backend_and_bad_radius():
+    world = World([(0, 1), (0, 1)])
+    with pytest.raises(InvalidInputError, match="unknown collision backend 'gpu'"):
+        make_checker(world, 0.0, "gpu")
+    with pytest.raises(InvalidInputError, match="robot_radius"):
+        make_checker(world, -1.0)

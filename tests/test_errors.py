@@ -1,0 +1,78 @@
+"""Every bad input of DESIGN §3 raises a precise, typed error; collisions are statuses."""
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+import derrt
+from derrt import DerrtError, InvalidInputError, InvalidTypeError, Status
+
+WORLD = derrt.World([(0, 10), (0, 10)], [box(4, 4, 6, 6)])
+
+
+def problem(**kw):
+    args = dict(start=(1, 1), goal=(9, 9), goal_radius=0.5)
+    args.update(kw)
+    return derrt.Problem(WORLD, **args)
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    (dict(start=(np.nan, 1)), InvalidInputError, "start must be finite"),
+    (dict(goal=(1, np.inf)), InvalidInputError, "goal must be finite"),
+    (dict(start=(1, 1, 1)), InvalidInputError, r"start must have shape \(2,\)"),
+    (dict(goal=5), InvalidInputError, r"goal must have shape \(2,\)"),
+    (dict(start="ab"), InvalidTypeError, "start must be a sequence"),
+    (dict(start=(-1, 5)), InvalidInputError, r"start \[-1.0, 5.0\] is outside the world bounds"),
+    (dict(goal=(5, 11)), InvalidInputError, "goal .* is outside the world bounds"),
+    (dict(goal_radius=-0.1), InvalidInputError, "goal_radius must be >= 0"),
+    (dict(robot_radius=-1), InvalidInputError, "robot_radius must be >= 0"),
+    (dict(robot_radius="big"), InvalidTypeError, "robot_radius must be a number"),
+    (dict(landmarks=[(1, 2, 3)]), InvalidInputError, "landmarks must have shape"),
+])
+def test_bad_problem(kw, exc, match):
+    with pytest.raises(exc, match=match):
+        problem(**kw)
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    (dict(max_samples=0), InvalidInputError, "max_samples must be >= 1"),
+    (dict(max_samples=2.5), InvalidTypeError, "max_samples must be an integer"),
+    (dict(step_size=0.0), InvalidInputError, "step_size must be > 0"),
+    (dict(step_size=np.nan), InvalidInputError, "step_size must be finite"),
+    (dict(goal_bias=1.5), InvalidInputError, r"goal_bias must be in \[0, 1\]"),
+    (dict(k=0), InvalidInputError, "k must be >= 1"),
+    (dict(seed=-3), InvalidInputError, "seed must be >= 0"),
+    (dict(time_limit=0), InvalidInputError, "time_limit must be > 0"),
+    (dict(collision="gpu"), InvalidInputError, "unknown collision backend"),
+])
+def test_bad_plan_arguments(kw, exc, match):
+    with pytest.raises(exc, match=match):
+        derrt.plan(problem(), **kw)
+
+
+def test_errors_share_a_base_class_and_builtin_types():
+    with pytest.raises(DerrtError):
+        derrt.plan(problem(), max_samples=-1)
+    with pytest.raises(ValueError):
+        derrt.plan(problem(), max_samples=-1)
+    with pytest.raises(TypeError):
+        derrt.plan("not a problem")
+    with pytest.raises(InvalidTypeError, match="world must be a derrt.World"):
+        derrt.Problem({"bounds": 1}, (0, 0), (1, 1))
+
+
+@pytest.mark.parametrize("kw, status", [
+    (dict(start=(5, 5)), Status.INVALID_START),
+    (dict(goal=(4.5, 5.5)), Status.INVALID_GOAL),
+    (dict(start=(3.8, 5), robot_radius=0.5), Status.INVALID_START),   # the disc overlaps
+])
+def test_start_or_goal_in_collision_is_a_status(kw, status):
+    r = derrt.plan(problem(**kw), max_samples=50, seed=0)
+    assert r.status is status and not r.solved and r.path.shape == (0, 2)
+
+
+def test_unreachable_goal_is_approximate_not_a_hang():
+    walled = derrt.World([(0, 10), (0, 10)], [box(4, 0, 5, 10)])
+    r = derrt.plan(derrt.Problem(walled, (1, 1), (9, 9), goal_radius=0.5), max_samples=500, seed=0)
+    assert r.status is Status.APPROXIMATE and np.isinf(r.cost)
+    assert (r.tree.nodes[:, 0] < 4).all()

@@ -1,0 +1,131 @@
+"""RRT*: properties on random worlds, an independent reference, determinism, the formulas."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import derrt
+from derrt import Status
+from derrt.rrtstar import k_rrt, rewire_neighbors
+from derrt.steering import Steer
+
+from .helpers import assert_tree_consistent, assert_valid_solution, random_problem
+from .reference_rrtstar import reference_rrtstar
+
+
+@given(seed=st.integers(0, 100_000), radius=st.sampled_from([0.0, 0.5]),
+       samples=st.integers(1, 400), backend=st.sampled_from(["auto", "vector", "fcl"]))
+def test_plans_on_random_worlds_are_sound(seed, radius, samples, backend):
+    problem = random_problem(seed, radius)
+    result = derrt.plan(problem, max_samples=samples, seed=seed, step_size=5.0, collision=backend)
+    s = result.stats
+    if result.status in (Status.INVALID_START, Status.INVALID_GOAL):
+        assert len(result.path) == 0 and math.isinf(result.cost) and s.samples == 0
+        return
+    assert s.samples == samples == s.valid_moves + s.rejected_moves
+    assert s.nodes == len(result.tree) <= 1 + s.valid_moves
+    assert s.collision_checks == s.state_checks + s.motion_checks >= s.samples
+    assert_tree_consistent(problem, result.tree)
+    if result.solved:
+        assert_valid_solution(problem, result)
+        assert s.first_solution_sample is not None and s.first_solution_sample <= samples
+        goal_costs = result.tree.costs[problem.in_goal(result.tree.nodes)]
+        assert result.cost == pytest.approx(goal_costs.min())   # the best goal node is kept
+    else:
+        assert result.status is Status.APPROXIMATE and math.isinf(result.cost)
+        assert not problem.in_goal(result.tree.nodes).any()
+        np.testing.assert_allclose(result.path[0], problem.start)
+        d = np.linalg.norm(result.tree.nodes - problem.goal, axis=1).min()
+        assert result.goal_distance == pytest.approx(d)
+
+
+@pytest.mark.parametrize("seed", [1, 4, 5, 7, 10])   # worlds with 0, 8, 4, 5, 7 obstacles
+def test_same_tree_as_the_reference_implementation(seed):
+    problem = random_problem(seed, robot_radius=0.3)
+    result = derrt.plan(problem, max_samples=300, seed=seed, step_size=4.0)
+    nodes, parents, costs = reference_rrtstar(problem, 300, 4.0, seed)
+    np.testing.assert_allclose(result.tree.nodes, nodes)
+    np.testing.assert_array_equal(result.tree.parents, parents)
+    np.testing.assert_allclose(result.tree.costs, costs, rtol=1e-12)
+
+
+def test_deterministic_for_a_seed_and_different_across_seeds():
+    problem = random_problem(5)
+    a, b = (derrt.plan(problem, max_samples=500, seed=11) for _ in range(2))
+    np.testing.assert_array_equal(a.tree.nodes, b.tree.nodes)
+    np.testing.assert_array_equal(a.tree.parents, b.tree.parents)
+    np.testing.assert_array_equal(a.path, b.path)
+    assert a.stats.collision_checks == b.stats.collision_checks
+    c = derrt.plan(problem, max_samples=500, seed=12)
+    assert not np.array_equal(a.tree.nodes[1:10], c.tree.nodes[1:10])
+
+
+def test_empty_square_converges_towards_the_straight_line():
+    w = derrt.World([(0, 100), (0, 100)])
+    problem = derrt.Problem(w, (5, 5), (95, 95), goal_radius=5)
+    optimum = math.hypot(90, 90) - 5
+    costs = [derrt.plan(problem, max_samples=n, seed=0).cost for n in (300, 3000)]
+    assert costs[1] <= costs[0] and costs[1] < 1.01 * optimum
+    assert costs[1] >= optimum - 1e-9
+
+
+def test_rewiring_formulas_match_ompl():
+    # OMPL RRTstar::calculateRewiringLowerBounds: 1.1 * 2^(d+1) e (1 + 1/d)
+    assert k_rrt(2) == pytest.approx(1.1 * 8 * math.e * 1.5)
+    assert k_rrt(4) == pytest.approx(1.1 * 32 * math.e * 1.25)
+    assert rewire_neighbors(1, k_rrt(2)) == math.ceil(k_rrt(2) * math.log(2))
+    assert rewire_neighbors(9999, k_rrt(2)) == 331
+
+
+def test_start_inside_goal_region_is_solved_at_sample_zero():
+    w = derrt.World([(0, 10), (0, 10)])
+    problem = derrt.Problem(w, (5, 5), (5.5, 5), goal_radius=1.0)
+    r = derrt.plan(problem, max_samples=10, seed=0)
+    assert r.solved and r.stats.first_solution_sample == 0 and r.cost == 0.0
+
+
+def test_higher_dimensional_space_plans():
+    w = derrt.World([(0, 1)] * 4)
+    problem = derrt.Problem(w, [0.1] * 4, [0.9] * 4, goal_radius=0.1)
+    r = derrt.plan(problem, max_samples=1500, seed=0)
+    assert r.solved and r.path.shape[1] == 4
+    assert r.cost == pytest.approx(np.linalg.norm(np.diff(r.path, axis=0), axis=1).sum())
+
+
+def test_time_limit_stops_early():
+    w = derrt.World([(0, 100), (0, 100)])
+    problem = derrt.Problem(w, (5, 5), (95, 95), goal_radius=5)
+    r = derrt.plan(problem, max_samples=10_000_000, seed=0, time_limit=0.2)
+    assert 0 < r.stats.samples < 10_000_000 and r.stats.time_s < 2.0
+
+
+class CostTrackingSteer(Steer):
+    """A stateful steer: caches each node's root-path length through the planner's hooks."""
+
+    tracks_nodes = True
+
+    def bind(self, tree, step_size, rng, problem=None):
+        super().bind(tree, step_size, rng, problem)
+        self.cached = {}
+
+    def node_added(self, tree, i):
+        p = int(tree.parents[i])
+        self.cached[i] = 0.0 if p < 0 else self.cached[p] + float(np.linalg.norm(tree.nodes[i] - tree.nodes[p]))
+
+    def parents_changed(self, tree, nodes):
+        for i in nodes:  # preorder: a parent is updated before its children
+            p = int(tree.parents[i])
+            self.cached[i] = self.cached[p] + float(np.linalg.norm(tree.nodes[i] - tree.nodes[p]))
+
+
+def test_steering_hooks_keep_cached_node_state_current():
+    problem = random_problem(8)
+    steer = CostTrackingSteer()
+    r = derrt.plan(problem, max_samples=800, seed=3, steer=steer)
+    cached = np.array([steer.cached[i] for i in range(len(r.tree))])
+    np.testing.assert_allclose(cached, r.tree.costs, rtol=1e-9, atol=1e-9)
+    plain = derrt.plan(problem, max_samples=800, seed=3)
+    np.testing.assert_array_equal(plain.tree.parents, r.tree.parents)  # same steer, same plan

@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Point, Polygon, box
+
+import derrt
+from derrt import InvalidInputError, InvalidTypeError, World
+
+
+def test_from_occupancy_round_trips_through_rasterisation():
+    rng = np.random.default_rng(0)
+    grid = rng.random((17, 23)) < 0.3
+    world = World.from_occupancy(grid, resolution=0.5, origin=(-2.0, 3.0))
+    np.testing.assert_allclose(world.bounds, [[-2.0, 9.5], [3.0, 11.5]])
+    assert np.array_equal(world.occupancy(0.5), grid)
+    assert world.obstacle_union.area == pytest.approx(grid.sum() * 0.25)
+
+
+def test_from_occupancy_row_zero_is_at_the_origin():
+    grid = np.zeros((4, 4), bool)
+    grid[0, 3] = True  # lowest row, rightmost column
+    world = World.from_occupancy(grid, 1.0, (10.0, 20.0))
+    assert world.obstacle_union.equals(box(13, 20, 14, 21))
+
+
+def test_empty_occupancy_grid_is_free():
+    world = World.from_occupancy(np.zeros((3, 5)), 2.0)
+    assert not world.obstacles and world.bounds.tolist() == [[0, 10], [0, 6]]
+
+
+@pytest.mark.parametrize("bounds, match", [
+    ([(0, 1)], "at least 2 dimensions"),
+    ([(0, 1), (2, 2)], "dimension 1 are empty or inverted"),
+    ([(0, 1), (3, 2)], "dimension 1 are empty or inverted"),
+    ([(0, np.inf), (0, 1)], "finite"),
+    ([(0, np.nan), (0, 1)], "finite"),
+    ([(0, 1, 2), (0, 1, 2)], r"\(low, high\)"),
+])
+def test_bad_bounds(bounds, match):
+    with pytest.raises(InvalidInputError, match=match):
+        World(bounds)
+
+
+def test_bad_obstacles():
+    with pytest.raises(InvalidTypeError, match="obstacle 1 must be a shapely Polygon"):
+        World([(0, 1), (0, 1)], [box(0, 0, 0.1, 0.1), LineString([(0, 0), (1, 1)])])
+    bowtie = Polygon([(0, 0), (1, 1), (1, 0), (0, 1)])
+    with pytest.raises(InvalidInputError, match="obstacle 0 is not a valid polygon"):
+        World([(0, 1), (0, 1)], [bowtie])
+    with pytest.raises(InvalidInputError, match="2D worlds only"):
+        World([(0, 1)] * 3, [Point(0, 0).buffer(1)])
+    with pytest.raises(InvalidInputError, match="grid must be a non-empty 2-D"):
+        World.from_occupancy(np.zeros(5, bool))
+    with pytest.raises(InvalidInputError, match="resolution"):
+        World.from_occupancy(np.zeros((2, 2), bool), resolution=0)
+
+
+def test_problem_round_trips_through_a_dict():
+    world = World([(0, 10), (0, 5)], [box(4, 0, 5, 4), Point(8, 3).buffer(1)])
+    problem = derrt.Problem(world, (1, 1), (9, 1), goal_radius=0.5, robot_radius=0.2,
+                            landmarks=[(4, 4), (5, 4)])
+    again = derrt.Problem.from_dict(problem.to_dict())
+    assert again.world.obstacle_union.equals(world.obstacle_union)
+    assert again.goal_radius == 0.5 and again.robot_radius == 0.2
+    np.testing.assert_array_equal(again.landmarks, problem.landmarks)
+    with pytest.raises(InvalidInputError, match="lacks"):
+        derrt.Problem.from_dict({"bounds": [(0, 1), (0, 1)]})
