@@ -11,6 +11,8 @@ Quick start::
     result.status, result.cost
 """
 
+from . import envs
+from .envs import Scenario
 from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from .problem import PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
@@ -20,18 +22,30 @@ from .world import World
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    # derrt.viz imports matplotlib; load it only when asked for
+    if name == "viz":
+        import importlib
+
+        return importlib.import_module(".viz", __name__)
+    raise AttributeError(f"module 'derrt' has no attribute {name!r}")
+
 __all__ = [
     "DerrtError",
     "InvalidInputError",
     "InvalidTypeError",
     "PlanResult",
     "PlannerConfig",
+    "Scenario",
     "Problem",
     "Stats",
     "Status",
     "Steer",
     "TreeSnapshot",
     "World",
+    "envs",
     "plan",
+    "viz",
     "__version__",
 ]

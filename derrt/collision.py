@@ -180,8 +180,9 @@ class VectorChecker(CollisionChecker):
     def _near_edges(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Segments a-b (points when a is b) passing within robot_radius of an edge."""
         lo, hi = np.minimum(a, b), np.maximum(a, b)
-        overlap = ((lo[:, None, 0] <= self._reach_hi[None, :, 0]) & (hi[:, None, 0] >= self._reach_lo[None, :, 0])
-                   & (lo[:, None, 1] <= self._reach_hi[None, :, 1]) & (hi[:, None, 1] >= self._reach_lo[None, :, 1]))
+        rlo, rhi = self._reach_lo[None], self._reach_hi[None]
+        overlap = ((lo[:, None, 0] <= rhi[..., 0]) & (hi[:, None, 0] >= rlo[..., 0])
+                   & (lo[:, None, 1] <= rhi[..., 1]) & (hi[:, None, 1] >= rlo[..., 1]))
         hit = np.zeros(len(a), dtype=bool)
         if not overlap.any():
             return hit

@@ -24,7 +24,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-
 #: k-nearest asks for a radius this much above the last k-th neighbour distance ...
 HINT_MARGIN = 1.3
 #: ... and widens it by this factor when that held fewer than k points.

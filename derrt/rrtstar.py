@@ -85,8 +85,8 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
 
     ``max_samples`` counts iterations (one ``x_rand`` each). ``step_size`` defaults
     to 0.2x the world's diagonal. ``collision`` picks the backend ("auto",
-    "vector" or "fcl", see :mod:`derrt.collision`); ``steer`` replaces the steering object outright. Deterministic for a
-    given ``seed``.
+    "vector" or "fcl", see :mod:`derrt.collision`); ``steer`` replaces the
+    steering object outright. Deterministic for a given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
@@ -102,9 +102,16 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
 
 
 def _model_steer(model, k: int) -> Steer:
-    from .steering import ModelSteer  # added with the sequence models
+    # The sequence models and their steering (DeRRT*) arrive in a later release;
+    # until then a model is refused loudly rather than silently ignored.
+    raise InvalidInputError(
+        f"model-guided steering (DeRRT*) is not available in derrt {_version()} yet; got model={model!r}")
 
-    return ModelSteer(model, k=k)
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
 
 
 class RRTStar:

@@ -1,23 +1,24 @@
 """Pictures of plans: obstacles, the search tree, the path, start and goal.
 
-Uses matplotlib's Agg backend, so it works on machines without a display.
+Figures are built on matplotlib's Agg canvas directly (no pyplot, no global
+backend change), so drawing works on machines without a display and leaves an
+interactive user's matplotlib setup alone.
 """
 
 from __future__ import annotations
 
 from pathlib import Path as FilePath
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, PathPatch
+from matplotlib.path import Path as MplPath
+from shapely.geometry import MultiPolygon
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.patches import Circle, PathPatch  # noqa: E402
-from matplotlib.path import Path as MplPath  # noqa: E402
-from shapely.geometry import MultiPolygon  # noqa: E402
-
-from .problem import PlanResult, Problem  # noqa: E402
+from .exceptions import InvalidInputError
+from .problem import PlanResult, Problem
 
 
 def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | None = None, *,
@@ -28,10 +29,11 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
     matplotlib ``Figure``.
     """
     if problem.dim != 2:
-        raise ValueError(f"plot draws 2D problems; this one has dim {problem.dim}")
+        raise InvalidInputError(f"plot draws 2D problems; this one has dim {problem.dim}")
     own = ax is None
     if own:
-        fig, ax = plt.subplots(figsize=(7, 7 * problem.world.extent[1] / problem.world.extent[0] + 0.3))
+        fig = new_figure(problem)
+        ax = fig.add_subplot()
     else:
         fig = ax.figure
     draw_world(ax, problem)
@@ -43,8 +45,9 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
             ax.add_collection(LineCollection(segs, colors="#4a90d9", linewidths=0.4, alpha=0.6))
         if len(result.path):
             style = "-" if result.solved else "--"
+            detail = f", cost {result.cost:.2f}" if result.solved else ""
             ax.plot(result.path[:, 0], result.path[:, 1], style, color="#d62728", lw=2.2,
-                    label=f"path ({result.status.value}" + (f", cost {result.cost:.2f})" if result.solved else ")"))
+                    label=f"path ({result.status.value}{detail})")
         ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
         if title is None:
             s = result.stats
@@ -55,8 +58,14 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
         fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=120)
-    if own and path is not None:
-        plt.close(fig)
+    return fig
+
+
+def new_figure(problem: Problem, width: float = 7.0) -> Figure:
+    """A figure on an Agg canvas, shaped like the problem's world."""
+    ratio = problem.world.extent[1] / problem.world.extent[0]
+    fig = Figure(figsize=(width, width * ratio + 0.3))
+    FigureCanvasAgg(fig)
     return fig
 
 

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, box
 from shapely.affinity import rotate
+from shapely.geometry import LineString, Point, box
 
 import derrt
+
 
 def random_world(seed: int, n_obstacles: int | None = None) -> derrt.World:
     """A world of up to 8 boxes (some rotated) and discs in a random rectangle."""

@@ -76,3 +76,8 @@ def test_unreachable_goal_is_approximate_not_a_hang():
     r = derrt.plan(derrt.Problem(walled, (1, 1), (9, 9), goal_radius=0.5), max_samples=500, seed=0)
     assert r.status is Status.APPROXIMATE and np.isinf(r.cost)
     assert (r.tree.nodes[:, 0] < 4).all()
+
+
+def test_a_model_is_refused_until_model_steering_exists():
+    with pytest.raises(InvalidInputError, match="model-guided steering"):
+        derrt.plan(problem(), model=object())

@@ -1,0 +1,144 @@
+"""Speed of derrt's RRT* on the problem OMPL's reference timing uses, and where time goes.
+
+Problem (as ../shared/tools/ompl_speed.py): an empty 100x100 square, start (5, 5),
+goal (95, 95) radius 5, range 28.28 (0.2 x diagonal), goal bias 0.05, k-nearest
+rewiring. Reports the median over seeds of microseconds per iteration at 2k, 10k and
+50k iterations, collision checks per iteration, a profile of one 10k run, and the
+collision backends' per-motion cost on the demo worlds.
+
+    python benchmarks/speed.py                    # full: 2k/10k/50k, 3 seeds
+    python benchmarks/speed.py --quick            # 2k/10k, 1 seed (about 10 s)
+    python benchmarks/speed.py --ompl-python /path/to/venv-with-ompl/bin/python
+                                                  # also times OMPL in the same run
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import csv
+import io
+import platform
+import pstats
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import derrt
+from derrt.collision import make_checker
+from derrt.envs import demo
+
+RESULTS = Path(__file__).resolve().parent / "results"
+OMPL_SCRIPT = Path(__file__).resolve().parents[1].parent / "shared" / "tools" / "ompl_speed.py"
+
+
+def time_rrtstar(n: int, seed: int) -> dict:
+    scenario = demo("empty")
+    r = derrt.plan(scenario.problem, max_samples=n, seed=seed, step_size=scenario.step_size)
+    s = r.stats
+    return {"iterations": n, "seed": seed, "time_s": s.time_s, "us_per_iteration": s.time_s / n * 1e6,
+            "collision_checks": s.collision_checks, "checks_per_iteration": s.collision_checks / n,
+            "nodes": s.nodes, "cost": r.cost}
+
+
+def profile_run(n: int = 10_000, top: int = 14) -> str:
+    scenario = demo("empty")
+    prof = cProfile.Profile()
+    prof.enable()
+    derrt.plan(scenario.problem, max_samples=n, seed=0, step_size=scenario.step_size)
+    prof.disable()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
+    lines = [ln for ln in out.getvalue().splitlines() if ln.strip()]
+    start = next(i for i, ln in enumerate(lines) if ln.strip().startswith("ncalls"))
+    return "\n".join(lines[start:])
+
+
+def collision_costs(repeats: int = 300) -> list[dict]:
+    """Per-motion cost of each backend, single calls and batches of 64, on the demo worlds."""
+    rows = []
+    rng = np.random.default_rng(0)
+    for name in ("channel", "maze", "forest"):
+        problem = demo(name).problem
+        w = problem.world
+        a = rng.uniform(w.low, w.high, (64, 2))
+        b = np.clip(a + rng.normal(0, 4, (64, 2)), w.low, w.high)
+        for backend in ("vector", "fcl", "auto"):
+            c = make_checker(w, problem.robot_radius, backend)
+            t = time.perf_counter()
+            for i in range(repeats):
+                c.motion_valid(a[i % 64], b[i % 64])
+            single = (time.perf_counter() - t) / repeats * 1e6
+            t = time.perf_counter()
+            for _ in range(max(repeats // 20, 3)):
+                c.motions_valid(a, b)
+            batch = (time.perf_counter() - t) / (max(repeats // 20, 3) * 64) * 1e6
+            rows.append({"world": name, "edges": len(make_checker(w, 0, "vector").edges_a),
+                         "backend": backend, "single_us": single, "batch64_us_per_motion": batch})
+    return rows
+
+
+def ompl_times(python: str, sizes: list[int]) -> dict[int, float]:
+    out = subprocess.run([python, str(OMPL_SCRIPT), *map(str, sizes)], capture_output=True, text=True,
+                         check=True).stdout
+    times = {}
+    for line in out.splitlines():  # "OMPL RRT*   2000 iterations:   45.4 us/iteration"
+        parts = line.split()
+        times[int(parts[2])] = float(parts[4])
+    return times
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="2k and 10k iterations, one seed")
+    ap.add_argument("--ompl-python", help="a Python with OMPL's bindings, to time OMPL alongside")
+    args = ap.parse_args()
+    sizes = [2000, 10_000] if args.quick else [2000, 10_000, 50_000]
+    seeds = [0] if args.quick else [0, 1, 2]
+
+    rows = [time_rrtstar(n, s) for n in sizes for s in seeds]
+    ompl = ompl_times(args.ompl_python, sizes) if args.ompl_python else {}
+    profile = profile_run(2000 if args.quick else 10_000)
+    coll = collision_costs(100 if args.quick else 300)
+
+    RESULTS.mkdir(exist_ok=True)
+    suffix = "_quick" if args.quick else ""
+    with open(RESULTS / f"speed{suffix}.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+    cmd = "python benchmarks/speed.py" + (" --quick" if args.quick else "") + \
+        (" --ompl-python PY" if args.ompl_python else "")
+    md = ["## RRT* speed: empty 100x100 square, range 28.28, goal bias 0.05\n",
+          f"Command: `{cmd}` · {platform.processor() or platform.machine()}, Python "
+          f"{platform.python_version()}, numpy {np.__version__} · median of {len(seeds)} seed(s)\n",
+          "| iterations | derrt µs/iteration (min–max) | OMPL µs/iteration | ratio "
+          "| collision checks/iteration | nodes |",
+          "|---:|---:|---:|---:|---:|---:|"]
+    for n in sizes:
+        rs = [r for r in rows if r["iterations"] == n]
+        us = [r["us_per_iteration"] for r in rs]
+        med = statistics.median(us)
+        o = ompl.get(n)
+        md.append(f"| {n:,} | {med:.1f} ({min(us):.1f}–{max(us):.1f}) | {o if o else '—'} | "
+                  f"{med / o:.2f}× |" if o else
+                  f"| {n:,} | {med:.1f} ({min(us):.1f}–{max(us):.1f}) | — | — |")
+        md[-1] += f" {statistics.median(r['checks_per_iteration'] for r in rs):.2f} | " \
+                  f"{statistics.median(r['nodes'] for r in rs):,.0f} |"
+    md += ["\n### Where the time goes (cProfile, one run, sorted by own time)\n", "```", profile, "```",
+           "\n### Collision backends: µs per motion\n",
+           "| world | edges | backend | single call | batch of 64, per motion |", "|---|---:|---|---:|---:|"]
+    md += [f"| {c['world']} | {c['edges']} | {c['backend']} | {c['single_us']:.1f} | "
+           f"{c['batch64_us_per_motion']:.1f} |" for c in coll]
+    text = "\n".join(md) + "\n"
+    (RESULTS / f"speed{suffix}.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
