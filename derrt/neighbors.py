@@ -11,6 +11,9 @@ O(log n) tree-building work, and a query visits O(log n) blocks.
 
 Blocks always cover contiguous runs of insertion order, so a block is just
 ``(start, tree)`` and an index's answer is the insertion number of the point.
+Coordinates are stored column-wise, ``(d, n)``: NumPy broadcasts over an ``(n, 2)``
+array with an inner loop of length 2, which made the brute-force scans and gathers
+here several times slower.
 
 :class:`BruteForceIndex` answers the same queries by scanning every point: it is
 the reference the tests compare against (as OMPL's ``NearestNeighborsLinear``).
@@ -43,7 +46,7 @@ class IncrementalKDTree:
     def __init__(self, dim: int, buffer_size: int = 2048, capacity: int = 1024) -> None:
         self.dim = int(dim)
         self.buffer_size = int(buffer_size)
-        self._points = np.empty((max(capacity, 1), self.dim))
+        self._cols = np.empty((self.dim, max(capacity, 1)))  # (d, capacity)
         self._n = 0
         self._blocks: list[_Block] = []  # sizes strictly decreasing, contiguous ranges
         self._buffer_start = 0           # points[_buffer_start:_n] are the buffer
@@ -55,7 +58,7 @@ class IncrementalKDTree:
     @property
     def points(self) -> np.ndarray:
         """(n, d) view of the points in insertion order."""
-        return self._points[: self._n]
+        return self._cols[:, : self._n].T
 
     @property
     def block_sizes(self) -> list[int]:
@@ -63,12 +66,12 @@ class IncrementalKDTree:
 
     def add(self, x: np.ndarray) -> int:
         """Insert one point; return its index."""
-        if self._n == len(self._points):
-            grown = np.empty((2 * len(self._points), self.dim))
-            grown[: self._n] = self._points[: self._n]
-            self._points = grown
+        if self._n == self._cols.shape[1]:
+            grown = np.empty((self.dim, 2 * self._n))
+            grown[:, : self._n] = self._cols[:, : self._n]
+            self._cols = grown
         i = self._n
-        self._points[i] = x
+        self._cols[:, i] = x
         self._n += 1
         if self._n - self._buffer_start >= self.buffer_size:
             self._flush_buffer()
@@ -79,8 +82,7 @@ class IncrementalKDTree:
         while self._blocks and self.block_sizes[-1] <= size:
             merged = self._blocks.pop()
             start, size = merged.start, size + (merged.stop - merged.start)
-        # copy: the tree must not alias an array that may be reallocated
-        tree = cKDTree(self._points[start:self._n].copy(), balanced_tree=False, compact_nodes=False)
+        tree = cKDTree(self._cols[:, start:self._n].T.copy(), balanced_tree=False, compact_nodes=False)
         self._blocks.append(_Block(start, self._n, tree))
         self._buffer_start = self._n
 
@@ -89,8 +91,8 @@ class IncrementalKDTree:
         """Index and distance of the point nearest to ``x`` (the index must not be empty)."""
         best_i, best_d2 = -1, np.inf
         if self._buffer_start < self._n:
-            diff = self._points[self._buffer_start:self._n] - x
-            d2 = np.einsum("ij,ij->i", diff, diff)
+            diff = self._cols[:, self._buffer_start:self._n] - x[:, None]
+            d2 = np.einsum("ij,ij->j", diff, diff)
             j = int(d2.argmin())
             best_i, best_d2 = self._buffer_start + j, float(d2[j])
         for b in self._blocks:
@@ -108,7 +110,8 @@ class IncrementalKDTree:
 
     def _ball(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
         """Radius query returning (indices, squared distances); the k-nearest workhorse."""
-        pts = self._points
+        cols = self._cols
+        xc = x[:, None]
         parts = []
         for b in self._blocks:
             found = b.tree.query_ball_point(x, r, return_sorted=False)
@@ -117,17 +120,17 @@ class IncrementalKDTree:
                 parts.append(ids + b.start if b.start else ids)
         bs, n = self._buffer_start, self._n
         if bs < n:
-            diff = pts[bs:n] - x
-            d2 = np.einsum("ij,ij->i", diff, diff)
-            sel = np.flatnonzero(d2 <= r * r)
+            diff = cols[:, bs:n] - xc
+            d2 = np.einsum("ij,ij->j", diff, diff)
+            sel = (d2 <= r * r).nonzero()[0]
             if not parts:
                 return sel + bs, d2[sel]
             parts.append(sel + bs)
         if not parts:
             return np.empty(0, np.intp), np.empty(0)
         idx = parts[0] if len(parts) == 1 else np.concatenate(parts)
-        diff = pts.take(idx, axis=0) - x
-        return idx, np.einsum("ij,ij->i", diff, diff)
+        diff = cols.take(idx, axis=1) - xc
+        return idx, np.einsum("ij,ij->j", diff, diff)
 
     def k_nearest(self, x: np.ndarray, k: int, max_radius: float = np.inf
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -144,8 +147,8 @@ class IncrementalKDTree:
         if not np.isfinite(max_radius):
             if k >= self._n:
                 idx = np.arange(self._n)
-                diff = self._points[: self._n] - x
-                return idx, np.sqrt(np.einsum("ij,ij->i", diff, diff))
+                diff = self._cols[:, : self._n] - x[:, None]
+                return idx, np.sqrt(np.einsum("ij,ij->j", diff, diff))
             if not np.isfinite(self._radius_hint):
                 idx, dist = self._k_nearest_unbounded(x, k)
                 keep = np.argpartition(dist, k - 1)[:k]
@@ -175,8 +178,8 @@ class IncrementalKDTree:
             ds.append(np.atleast_1d(d))
         if self._buffer_start < self._n:
             ids.append(np.arange(self._buffer_start, self._n))
-            diff = self._points[self._buffer_start:self._n] - x
-            ds.append(np.sqrt(np.einsum("ij,ij->i", diff, diff)))
+            diff = self._cols[:, self._buffer_start:self._n] - x[:, None]
+            ds.append(np.sqrt(np.einsum("ij,ij->j", diff, diff)))
         return np.concatenate(ids), np.concatenate(ds)
 
     def lookahead(self, queries: np.ndarray) -> NearestLookahead:
@@ -194,7 +197,7 @@ class IncrementalKDTree:
             best_i[better] = j[better] + b.start
             best_d2[better] = d2[better]
         if self._buffer_start < self._n:
-            buf = self._points[self._buffer_start:self._n]
+            buf = self._cols[:, self._buffer_start:self._n].T
             d2 = _squared_distances(q, buf)
             j = d2.argmin(axis=1)
             d2j = d2[np.arange(len(q)), j]
@@ -209,15 +212,16 @@ class NearestLookahead:
 
     RRT* draws its random samples independently of the tree, so a chunk of them can
     be answered against the index in one batched call per block. Points inserted
-    after the snapshot are few (at most the chunk length) and are scanned by brute
-    force when each query is read, so every answer equals a fresh ``nearest()``.
+    after the snapshot are folded in when a query is read, against all queries not
+    yet read, so every answer equals a fresh ``nearest()``.
     """
 
     def __init__(self, index: IncrementalKDTree, queries: np.ndarray) -> None:
         self._index = index
         self.queries = np.asarray(queries, dtype=float)
-        self._n0 = len(index)
-        if self._n0:
+        self._query_cols = np.ascontiguousarray(self.queries.T)[:, :, None]  # (d, m, 1)
+        self._seen = len(index)
+        if self._seen:
             self._idx, self._d2 = index._nearest_many(self.queries)
         else:
             self._idx = np.full(len(self.queries), -1, np.intp)
@@ -227,14 +231,22 @@ class NearestLookahead:
         return len(self.queries)
 
     def nearest(self, j: int) -> int:
-        """Index of the point nearest to ``queries[j]`` in the index as it is now."""
+        """Index of the point nearest to ``queries[j]`` in the index as it is now.
+
+        Queries must be read in order (j = 0, 1, ...): earlier ones are not updated.
+        """
         n = len(self._index)
-        if n == self._n0:
-            return int(self._idx[j])
-        diff = self._index._points[self._n0:n] - self.queries[j]
-        d2 = np.einsum("ij,ij->i", diff, diff)
-        m = int(d2.argmin())
-        return self._n0 + m if d2[m] < self._d2[j] else int(self._idx[j])
+        if n > self._seen:  # fold the new points into the answers of queries j..m
+            new = self._index._cols[:, self._seen:n]                 # (d, a)
+            diff = self._query_cols[:, j:] - new[:, None, :]         # (d, m - j, a)
+            d2 = np.einsum("ijk,ijk->jk", diff, diff)
+            best = d2.argmin(axis=1)
+            d2best = d2[np.arange(len(best)), best]
+            better = d2best < self._d2[j:]
+            self._idx[j:][better] = best[better] + self._seen
+            self._d2[j:][better] = d2best[better]
+            self._seen = n
+        return int(self._idx[j])
 
 
 class BruteForceIndex:

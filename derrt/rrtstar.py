@@ -212,7 +212,7 @@ class RRTStar:
                 # rewire: neighbours that get cheaper through the new node
                 costs = tree.costs
                 through = cost + dist
-                better = np.flatnonzero(through < costs[near] - COST_EPS)
+                better = (through < costs[near] - COST_EPS).nonzero()[0]
                 if better.size:
                     if better.size > 1:  # node order: the result must not depend on the index's
                         better = better[np.argsort(near[better])]
