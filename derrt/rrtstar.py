@@ -151,7 +151,7 @@ class RRTStar:
         step = self.step_size
         reach = step * (1.0 + 1e-9)  # connections up to step_size, float round-off included
         k_const = k_rrt(dim)
-        motion_valid, motions_valid = checker.motion_valid, checker.motions_valid
+        motion_valid = checker.motion_valid
         goal_nodes: list[int] = []
         first_solution = None
         diff = p.start - goal
@@ -183,19 +183,7 @@ class RRTStar:
                 if d_near == 0.0:  # x_new is already a node: nothing to add
                     continue
                 near, dist = index.k_nearest(x_new, rewire_neighbors(tree.n, k_const), reach)
-                costs, nodes = tree.costs, tree.nodes
-
-                # choose parent: the cheapest neighbour whose edge is valid; x_near is
-                # known valid, so only neighbours cheaper than it need a check
-                parent, cost = i_near, costs[i_near] + d_near
-                via = costs[near] + dist
-                best = int(via.argmin()) if via.size else 0
-                if via.size and via[best] < cost - COST_EPS:
-                    if motion_valid(nodes[near[best]], x_new):  # the usual case
-                        parent, cost = int(near[best]), float(via[best])
-                    else:
-                        parent, cost = self._cheapest_valid_parent(near, via, x_new, parent, cost)
-
+                parent, cost = self._choose_parent(near, dist, i_near, d_near, x_new)
                 i_new = tree.add(x_new, parent, cost)
                 index.add(x_new)
                 if tracks:
@@ -208,21 +196,7 @@ class RRTStar:
                         first_solution = samples
                 if d2 < closest_d2:
                     closest, closest_d2 = i_new, d2
-
-                # rewire: neighbours that get cheaper through the new node
-                costs = tree.costs
-                through = cost + dist
-                better = (through < costs[near] - COST_EPS).nonzero()[0]
-                if better.size:
-                    if better.size > 1:  # node order: the result must not depend on the index's
-                        better = better[np.argsort(near[better])]
-                    targets = near[better]
-                    ok = motions_valid(x_new, tree.nodes[targets])
-                    for t, c in zip(targets[ok].tolist(), through[better][ok].tolist()):
-                        if c < costs[t] - COST_EPS:  # an earlier rewire may have lowered it
-                            moved = tree.reparent(t, i_new, c)
-                            if tracks:
-                                steer.parents_changed(tree, moved)
+                self._rewire(i_new, cost, near, dist)
             else:
                 continue
             break  # the deadline passed
@@ -236,26 +210,62 @@ class RRTStar:
             end, status = closest, Status.APPROXIMATE
         return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution)
 
-    def _cheapest_valid_parent(self, near: np.ndarray, via: np.ndarray, x_new: np.ndarray,
-                               parent: int, cost: float) -> tuple[int, float]:
-        """Lazy choose-parent: check candidates in cost order, in growing batches.
+    def _choose_parent(self, near: np.ndarray, dist: np.ndarray, i_near: int, d_near: float,
+                       x_new: np.ndarray) -> tuple[int, float]:
+        """The cheapest neighbour whose edge to ``x_new`` is valid.
 
-        The cheapest one was already found invalid. Batches (4, 16, 64, ...) keep
-        the number of checks close to a one-by-one lazy search while letting the
-        collision backend vectorise.
+        ``x_near``'s edge is known valid, so only neighbours cheaper than it are
+        checked: the cheapest alone first (the usual winner), then the rest in cost
+        order in growing batches (4, 16, 64, ...), which keeps the number of checks
+        close to a one-by-one lazy search while letting the backend vectorise.
         """
-        cheaper = np.flatnonzero(via < cost - COST_EPS)
-        order = cheaper[np.argsort(via[cheaper])][1:]
+        costs = self.tree.costs
+        cost = costs[i_near] + d_near
+        if not near.size:
+            return i_near, cost
+        via = costs[near] + dist
+        best = int(via.argmin())
+        if via[best] >= cost - COST_EPS:
+            return i_near, cost
         nodes = self.tree.nodes
+        if self.checker.motion_valid(nodes[near[best]], x_new):
+            return int(near[best]), float(via[best])
+        cheaper = (via < cost - COST_EPS).nonzero()[0]
+        order = cheaper[np.argsort(via[cheaper])]
+        order = order[order != best]
         lo, size = 0, 4
         while lo < order.size:
             batch = order[lo:lo + size]
             ok = self.checker.motions_valid(nodes[near[batch]], x_new)
             if ok.any():
-                best = batch[int(ok.argmax())]
-                return int(near[best]), float(via[best])
+                first = batch[int(ok.argmax())]
+                return int(near[first]), float(via[first])
             lo, size = lo + size, size * 4
-        return parent, cost
+        return i_near, cost
+
+    def _rewire(self, i_new: int, cost: float, near: np.ndarray, dist: np.ndarray) -> None:
+        """Make ``i_new`` the parent of every neighbour it makes cheaper (edge valid).
+
+        Candidates are checked in one batch and applied in node order (so the result
+        does not depend on the neighbour index's internal order); each one's cost is
+        re-tested first, since moving an earlier one may have lowered it already.
+        """
+        tree = self.tree
+        costs = tree.costs
+        through = cost + dist
+        better = (through < costs[near] - COST_EPS).nonzero()[0]
+        if not better.size:
+            return
+        if better.size > 1:
+            better = better[np.argsort(near[better])]
+        targets = near[better]
+        ok = self.checker.motions_valid(tree.nodes[i_new], tree.nodes[targets])
+        steer = self.steer if self.steer.tracks_nodes else None
+        for t, c in zip(targets[ok].tolist(), through[better][ok].tolist()):
+            if c < costs[t] - COST_EPS:
+                moved = tree.reparent(t, i_new, c)
+                if steer is not None:
+                    steer.parents_changed(tree, moved)
 
     def _result(self, status: Status, tree: SearchTree, end: int | None, samples: int,
                 valid: int, rejected: int, elapsed: float, first: int | None) -> PlanResult:
