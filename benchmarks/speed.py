@@ -98,7 +98,7 @@ def main() -> None:
     ap.add_argument("--ompl-python", help="a Python with OMPL's bindings, to time OMPL alongside")
     args = ap.parse_args()
     sizes = [2000, 10_000] if args.quick else [2000, 10_000, 50_000]
-    seeds = [0] if args.quick else [0, 1, 2]
+    seeds = [0] if args.quick else [0, 1, 2, 3, 4]
 
     rows = [time_rrtstar(n, s) for n in sizes for s in seeds]
     ompl = ompl_times(args.ompl_python, sizes) if args.ompl_python else {}

@@ -197,7 +197,7 @@ class IncrementalKDTree:
             best_i[better] = j[better] + b.start
             best_d2[better] = d2[better]
         if self._buffer_start < self._n:
-            buf = self._cols[:, self._buffer_start:self._n].T
+            buf = np.ascontiguousarray(self._cols[:, self._buffer_start:self._n].T)
             d2 = _squared_distances(q, buf)
             j = d2.argmin(axis=1)
             d2j = d2[np.arange(len(q)), j]
