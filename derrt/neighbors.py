@@ -212,16 +212,16 @@ class NearestLookahead:
 
     RRT* draws its random samples independently of the tree, so a chunk of them can
     be answered against the index in one batched call per block. Points inserted
-    after the snapshot are folded in when a query is read, against all queries not
-    yet read, so every answer equals a fresh ``nearest()``.
+    after the snapshot are few (at most the chunk length) and are scanned by brute
+    force when each query is read, so every answer equals a fresh ``nearest()``.
     """
 
     def __init__(self, index: IncrementalKDTree, queries: np.ndarray) -> None:
         self._index = index
         self.queries = np.asarray(queries, dtype=float)
         self._query_cols = np.ascontiguousarray(self.queries.T)[:, :, None]  # (d, m, 1)
-        self._seen = len(index)
-        if self._seen:
+        self._n0 = len(index)
+        if self._n0:
             self._idx, self._d2 = index._nearest_many(self.queries)
         else:
             self._idx = np.full(len(self.queries), -1, np.intp)
@@ -231,22 +231,14 @@ class NearestLookahead:
         return len(self.queries)
 
     def nearest(self, j: int) -> int:
-        """Index of the point nearest to ``queries[j]`` in the index as it is now.
-
-        Queries must be read in order (j = 0, 1, ...): earlier ones are not updated.
-        """
+        """Index of the point nearest to ``queries[j]`` in the index as it is now."""
         n = len(self._index)
-        if n > self._seen:  # fold the new points into the answers of queries j..m
-            new = self._index._cols[:, self._seen:n]                 # (d, a)
-            diff = self._query_cols[:, j:] - new[:, None, :]         # (d, m - j, a)
-            d2 = np.einsum("ijk,ijk->jk", diff, diff)
-            best = d2.argmin(axis=1)
-            d2best = d2[np.arange(len(best)), best]
-            better = d2best < self._d2[j:]
-            self._idx[j:][better] = best[better] + self._seen
-            self._d2[j:][better] = d2best[better]
-            self._seen = n
-        return int(self._idx[j])
+        if n == self._n0:
+            return int(self._idx[j])
+        diff = self._index._cols[:, self._n0:n] - self._query_cols[:, j]   # points added since
+        d2 = np.einsum("ij,ij->j", diff, diff)
+        m = int(d2.argmin())
+        return self._n0 + m if d2[m] < self._d2[j] else int(self._idx[j])
 
 
 class BruteForceIndex:
