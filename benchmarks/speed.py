@@ -77,7 +77,7 @@ def collision_costs(repeats: int = 300) -> list[dict]:
             for _ in range(max(repeats // 20, 3)):
                 c.motions_valid(a, b)
             batch = (time.perf_counter() - t) / (max(repeats // 20, 3) * 64) * 1e6
-            rows.append({"world": name, "edges": len(make_checker(w, 0, "vector").edges_a),
+            rows.append({"world": name, "edges": make_checker(w, 0, "vector").n_edges,
                          "backend": backend, "single_us": single, "batch64_us_per_motion": batch})
     return rows
 

@@ -21,7 +21,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry import MultiPolygon
 
 from .exceptions import InvalidInputError
 from .world import World
@@ -155,8 +155,8 @@ class VectorChecker(CollisionChecker):
 
     def __init__(self, world: World, robot_radius: float = 0.0) -> None:
         super().__init__(world, robot_radius)
-        self.edges_a, self.edges_b = boundary_edges(world.obstacle_union)  # (E, 2) each
         self._ga, self._gb = group_edges(world.obstacle_union, EDGE_GROUP)  # (G, EDGE_GROUP, 2)
+        self.n_edges = int(np.count_nonzero(~np.isnan(self._ga[..., 0])))
         with np.errstate(invalid="ignore"):
             lo = np.fmin(np.nanmin(self._ga, axis=1), np.nanmin(self._gb, axis=1))
             hi = np.fmax(np.nanmax(self._ga, axis=1), np.nanmax(self._gb, axis=1))
@@ -213,21 +213,24 @@ def group_edges(geom: shapely.Geometry, size: int) -> tuple[np.ndarray, np.ndarr
     Returns starts and ends, each ``(G, size, 2)``.
     """
     ga, gb = [], []
+    for a, b in ring_edges(geom):
+        pad = (-len(a)) % size
+        ga.append(np.vstack([a, np.full((pad, 2), np.nan)]).reshape(-1, size, 2))
+        gb.append(np.vstack([b, np.full((pad, 2), np.nan)]).reshape(-1, size, 2))
+    if not ga:
+        return np.empty((0, size, 2)), np.empty((0, size, 2))
+    return np.concatenate(ga), np.concatenate(gb)
+
+
+def ring_edges(geom: shapely.Geometry):
+    """For each ring (exteriors and holes) of a (multi)polygon: its edges' starts and ends."""
     polys = geom.geoms if isinstance(geom, MultiPolygon) else [geom]
     for poly in polys:
         if poly.is_empty:
             continue
         for ring in (poly.exterior, *poly.interiors):
             c = np.asarray(ring.coords, dtype=float)
-            a, b = c[:-1], c[1:]
-            pad = (-len(a)) % size
-            a = np.vstack([a, np.full((pad, 2), np.nan)])
-            b = np.vstack([b, np.full((pad, 2), np.nan)])
-            ga.append(a.reshape(-1, size, 2))
-            gb.append(b.reshape(-1, size, 2))
-    if not ga:
-        return np.empty((0, size, 2)), np.empty((0, size, 2))
-    return np.concatenate(ga), np.concatenate(gb)
+            yield c[:-1], c[1:]
 
 
 def ray_crossings(p: np.ndarray, ga: np.ndarray, gb: np.ndarray) -> np.ndarray:
@@ -242,49 +245,6 @@ def ray_crossings(p: np.ndarray, ga: np.ndarray, gb: np.ndarray) -> np.ndarray:
     x_cross = np.divide((py - y1) * (x2 - x1), dy, out=np.full(dy.shape, -np.inf), where=straddle)
     x_cross += x1
     return np.count_nonzero(p[:, None, 0] < x_cross, axis=1)
-
-
-def boundary_edges(geom: shapely.Geometry) -> tuple[np.ndarray, np.ndarray]:
-    """Every boundary segment of a (multi)polygon's rings: ``(E, 2)`` starts and ends."""
-    starts, ends = [], []
-    polys = geom.geoms if isinstance(geom, MultiPolygon) else [geom]
-    for poly in polys:
-        if poly.is_empty:
-            continue
-        for ring in (poly.exterior, *poly.interiors):
-            c = np.asarray(ring.coords, dtype=float)
-            starts.append(c[:-1])
-            ends.append(c[1:])
-    if not starts:
-        return np.empty((0, 2)), np.empty((0, 2))
-    return np.concatenate(starts), np.concatenate(ends)
-
-
-def points_in_rings(p: np.ndarray, ea: np.ndarray, eb: np.ndarray) -> np.ndarray:
-    """Crossing-number test: (m, 2) points inside the region bounded by the edges.
-
-    For a union of disjoint polygons with holes, a point is inside iff a ray to
-    +x crosses the boundary an odd number of times (Shimrat 1962, even-odd rule).
-    """
-    px, py = p[:, None, 0], p[:, None, 1]
-    x1, y1, x2, y2 = ea[:, 0], ea[:, 1], eb[:, 0], eb[:, 1]
-    straddle = (y1 > py) != (y2 > py)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_cross = x1 + (py - y1) * (x2 - x1) / (y2 - y1)
-    crossings = np.count_nonzero(straddle & (px < x_cross), axis=1)
-    return (crossings % 2) == 1
-
-
-def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Euclidean distance from points to segments a-b (broadcasting over leading axes)."""
-    ab = b - a
-    ap = p - a
-    denom = np.einsum("...i,...i->...", ab, ab)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(denom > 0, np.einsum("...i,...i->...", ap, ab) / denom, 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    diff = ap - t[..., None] * ab
-    return np.sqrt(np.einsum("...i,...i->...", diff, diff))
 
 
 def segment_segment_distance(p1: np.ndarray, p2: np.ndarray,
@@ -407,7 +367,3 @@ def _prism(c: np.ndarray, h: float, fcl):
         j = (i + 1) % n
         faces += [4, i, j, n + j, n + i]
     return fcl.Convex(verts, 2 + n, np.asarray(faces, dtype=np.int64))
-
-
-def is_polygonal(geom: shapely.Geometry) -> bool:
-    return isinstance(geom, (Polygon, MultiPolygon))
