@@ -5,6 +5,7 @@ planner settings the scenario is meant to be run with.
 """
 
 from .demo import DEMOS, demo
+from .narrow_passage import narrow_passage
 from .scenario import Scenario
 
-__all__ = ["DEMOS", "Scenario", "demo"]
+__all__ = ["DEMOS", "Scenario", "demo", "narrow_passage"]
