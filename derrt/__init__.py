@@ -11,7 +11,7 @@ Quick start::
     result.status, result.cost
 """
 
-from . import envs
+from . import collision, envs
 from .envs import Scenario
 from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from .problem import PlanResult, Problem, Stats, Status
@@ -44,6 +44,7 @@ __all__ = [
     "Steer",
     "TreeSnapshot",
     "World",
+    "collision",
     "envs",
     "plan",
     "viz",

@@ -1,9 +1,15 @@
 """The long narrow passage (DESIGN §5): a wall across the map with one horizontal channel.
 
 train: a 30x30 map, channel width ~U(1.0, 1.5), length ~U(7, 26), centred
-horizontally, centre height uniform over the map. test: a 60x30 map with narrower
-channels (width ~U(0.8, 1.0) by default) -- different sizes *and* a different
-distribution, so a model cannot simply memorise the training maps. Start uniform left
+horizontally, centre height uniform over the map (1 m from the borders). test: a
+60x30 map with narrower and longer channels, width ~U(0.2, 0.35), length ~U(26, 40):
+different sizes *and* a different distribution, so a model cannot memorise the
+training maps.
+
+The test distribution was fixed on plain RRT* alone, before any learned planner was
+run, so that RRT* lands near the paper's 3-5% at 600 samples: on calibration seeds
+10000-10299 (never used for results) it solved 4.7% +- 1.2% (goal bias 0.05, point
+robot). Narrower channels mattered most; channel length little below ~26 m. Start uniform left
 of the wall, goal uniform right of it, both at least 1 m clear of it. Goal radius 1.5,
 step size 6. The channel's four corners travel as the problem's landmarks, in DESIGN
 §3's order: entrance lower, entrance upper, exit lower, exit upper.
@@ -43,7 +49,7 @@ class PassageSpec:
 
 SPECS = {
     "train": PassageSpec(30.0, 30.0, (1.0, 1.5), (7.0, 26.0)),
-    "test": PassageSpec(60.0, 30.0, (0.8, 1.0), (7.0, 26.0)),
+    "test": PassageSpec(60.0, 30.0, (0.2, 0.35), (26.0, 40.0)),
 }
 
 
