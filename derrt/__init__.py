@@ -17,6 +17,7 @@ from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from .problem import PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
 from .steering import Steer
+from .traces import TraceSet, collect_traces
 from .tree import TreeSnapshot
 from .world import World
 
@@ -42,8 +43,10 @@ __all__ = [
     "Stats",
     "Status",
     "Steer",
+    "TraceSet",
     "TreeSnapshot",
     "World",
+    "collect_traces",
     "collision",
     "envs",
     "plan",

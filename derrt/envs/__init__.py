@@ -8,4 +8,7 @@ from .demo import DEMOS, demo
 from .narrow_passage import narrow_passage
 from .scenario import Scenario
 
-__all__ = ["DEMOS", "Scenario", "demo", "narrow_passage"]
+#: Instance generators ``(split, seed) -> Scenario`` by name.
+ENVS = {"narrow_passage": narrow_passage}
+
+__all__ = ["DEMOS", "ENVS", "Scenario", "demo", "narrow_passage"]

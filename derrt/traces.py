@@ -1,0 +1,142 @@
+"""Training traces: solution paths of plain RRT* on generated instances.
+
+``collect_traces`` plans each training instance with RRT* (the paper used 10,000
+iterations per instance), keeps the solution path and resamples it to steps of the
+planner's ``step_size`` -- the step length the learned steer will take. A resampled
+chord that would cut a corner through an obstacle is split at the original path's
+vertices, so every demonstrated step is a valid motion (the last step of a path, and
+these splits, may be shorter than ``step_size``).
+
+Runs are independent, so they fan out through joblib (``n_jobs`` local processes by
+default, a tqdm bar for progress). The same call runs on a cluster through joblib's
+backends, e.g. ``with joblib.parallel_config(backend="dask"): collect_traces(...)``
+inside a ``dask.distributed.Client`` (or ``backend="ray"`` after
+``ray.util.joblib.register_ray()``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import _validate
+from .collision import make_checker
+from .envs import ENVS
+from .exceptions import InvalidInputError
+from .rrtstar import plan
+
+TRACE_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class TraceSet:
+    """Sequences of 2D points, each with the instance it came from.
+
+    ``paths[i]`` is an (T_i, 2) array; ``env``, ``split`` and ``seeds[i]``
+    regenerate the problem (so any observer can compute its features).
+    """
+
+    env: str
+    split: str
+    paths: list[np.ndarray]
+    seeds: list[int]
+    step_size: float
+    meta: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def concatenated(self) -> tuple[np.ndarray, np.ndarray]:
+        """All points as one (N, 2) array plus ``lengths`` (hmmlearn's convention)."""
+        return np.concatenate(self.paths), np.array([len(p) for p in self.paths])
+
+    def problem(self, i: int):
+        return ENVS[self.env](self.split, self.seeds[i]).problem
+
+    def save(self, path: str | Path) -> None:
+        x, lengths = self.concatenated()
+        np.savez_compressed(path, format=TRACE_FORMAT, env=self.env, split=self.split, points=x,
+                            lengths=lengths, seeds=np.asarray(self.seeds), step_size=self.step_size)
+
+    @classmethod
+    def load(cls, path: str | Path) -> TraceSet:
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                if int(f["format"]) != TRACE_FORMAT:
+                    raise InvalidInputError(f"{path}: trace format {int(f['format'])}, expected {TRACE_FORMAT}")
+                lengths = f["lengths"]
+                paths = np.split(f["points"], np.cumsum(lengths)[:-1])
+                return cls(str(f["env"]), str(f["split"]), paths, f["seeds"].tolist(), float(f["step_size"]))
+        except (OSError, KeyError, ValueError) as exc:
+            if isinstance(exc, InvalidInputError):
+                raise
+            raise InvalidInputError(f"{path} is not a derrt trace file: {exc}") from exc
+
+
+def resample_path(path: np.ndarray, step: float, motion_valid) -> np.ndarray:
+    """Points every ``step`` of arc length along ``path`` (its end included).
+
+    Where the chord between two consecutive resampled points is not a valid motion
+    (it cuts a corner), the original vertices between them are kept.
+    """
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    total = arc[-1]
+    if total == 0.0:
+        return path[:1].copy()
+    s = np.append(np.arange(0.0, total, step), total)
+    if len(s) > 1 and s[-1] - s[-2] < 1e-9:
+        s = s[:-1]
+        s[-1] = total
+    pts = np.column_stack([np.interp(s, arc, path[:, i]) for i in range(path.shape[1])])
+    out = [pts[0]]
+    for a, b, sa, sb in zip(pts[:-1], pts[1:], s[:-1], s[1:]):
+        if not motion_valid(a, b):
+            inner = np.flatnonzero((arc > sa) & (arc < sb))
+            out.extend(path[inner])
+        out.append(b)
+    return np.asarray(out)
+
+
+def _one_trace(env: str, split: str, seed: int, samples: int) -> np.ndarray | None:
+    scenario = ENVS[env](split, seed)
+    result = plan(scenario.problem, max_samples=samples, step_size=scenario.step_size, seed=seed)
+    if not result.solved:
+        return None
+    p = scenario.problem
+    checker = make_checker(p.world, p.robot_radius)
+    return resample_path(result.path, scenario.step_size, checker.motion_valid)
+
+
+def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000, seed: int = 0,
+                   n_jobs: int = -1, progress: bool = True) -> TraceSet:
+    """Plan instances ``seed, seed + 1, ...`` of ``env`` until ``n`` are solved; keep their paths."""
+    if env not in ENVS:
+        raise InvalidInputError(f"unknown environment {env!r}; valid environments are {sorted(ENVS)!r}")
+    _validate.integer("n", n, minimum=1)
+    _validate.integer("samples", samples, minimum=1)
+    _validate.integer("seed", seed, minimum=0)
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    paths, seeds = [], []
+    next_seed, attempts = seed, 0
+    bar = tqdm(total=n, desc=f"traces {env}/{split}", disable=not progress)
+    while len(paths) < n:
+        batch = list(range(next_seed, next_seed + max(n - len(paths), 1)))
+        next_seed += len(batch)
+        attempts += len(batch)
+        if attempts > 20 * n:
+            raise InvalidInputError(f"only {len(paths)} of {attempts} {env} instances were solved "
+                                    f"with {samples} samples; raise samples")
+        results = Parallel(n_jobs=n_jobs)(delayed(_one_trace)(env, split, s, samples) for s in batch)
+        for s, p in zip(batch, results):
+            if p is not None and len(paths) < n:
+                paths.append(p)
+                seeds.append(s)
+                bar.update(1)
+    bar.close()
+    step = ENVS[env](split, seeds[0]).step_size
+    return TraceSet(env, split, paths, seeds, float(step), {"samples": samples, "attempts": attempts})

@@ -1,0 +1,76 @@
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given
+from hypothesis import strategies as st
+from shapely.geometry import box
+
+import derrt
+from derrt.collision import make_checker
+from derrt.observers import Landmarks
+from derrt.traces import TraceSet, collect_traces, resample_path
+
+from .helpers import segments_clear_exact
+
+
+@given(seed=st.integers(0, 1000), step=st.floats(0.3, 8.0))
+def test_resampled_paths_keep_step_length_and_validity(seed, step):
+    world = derrt.World([(0, 20), (0, 20)], [box(8, 0, 10, 12)])
+    problem = derrt.Problem(world, (2, 2), (18, 2), goal_radius=1.0)
+    checker = make_checker(world, 0.0)
+    rng = np.random.default_rng(seed)
+    # a valid path around the wall's top corner, with random extra vertices on its legs
+    legs = [np.array([2.0, 2.0]), np.array([7.9, 12.1]), np.array([10.1, 12.1]), np.array([18.0, 2.0])]
+    path = [legs[0]]
+    for a, b in zip(legs[:-1], legs[1:]):
+        for t in np.sort(rng.uniform(0, 1, rng.integers(0, 3))):
+            path.append(a + t * (b - a))
+        path.append(b)
+    path = np.asarray(path)
+    out = resample_path(path, step, checker.motion_valid)
+    np.testing.assert_allclose(out[0], path[0])
+    np.testing.assert_allclose(out[-1], path[-1])
+    steps = np.linalg.norm(np.diff(out, axis=0), axis=1)
+    assert np.all(steps <= step + 1e-9) and np.all(steps > 0)
+    assert segments_clear_exact(problem, out[:-1], out[1:]).all()
+    line = shapely.LineString(path)
+    assert np.all(shapely.distance(shapely.points(out), line) < 1e-9)   # on the original path
+
+
+def test_collect_save_load_round_trip(tmp_path):
+    traces = collect_traces("narrow_passage", 3, samples=2500, n_jobs=1, progress=False)
+    assert len(traces) == 3 and traces.step_size == 6.0
+    for i, path in enumerate(traces.paths):
+        p = traces.problem(i)
+        np.testing.assert_allclose(path[0], p.start)
+        assert np.linalg.norm(path[-1] - p.goal) <= p.goal_radius + 1e-9
+        assert segments_clear_exact(p, path[:-1], path[1:]).all()
+        feats = Landmarks().features(p, path)
+        assert feats.shape == (len(path), 4) and feats[:, 1].max() == 1.0   # it went through
+    traces.save(tmp_path / "t.npz")
+    again = TraceSet.load(tmp_path / "t.npz")
+    assert again.seeds == traces.seeds and again.env == "narrow_passage"
+    for a, b in zip(again.paths, traces.paths):
+        np.testing.assert_array_equal(a, b)
+    x, lengths = again.concatenated()
+    assert x.shape == (lengths.sum(), 2)
+
+
+def test_bad_trace_files_and_arguments(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(derrt.InvalidInputError, match="not a derrt trace file"):
+        TraceSet.load(bad)
+    np.savez(tmp_path / "foreign.npz", something=np.zeros(3))
+    with pytest.raises(derrt.InvalidInputError, match="not a derrt trace file"):
+        TraceSet.load(tmp_path / "foreign.npz")
+    with pytest.raises(derrt.InvalidInputError, match="unknown environment 'moon'"):
+        collect_traces("moon", 1)
+    with pytest.raises(derrt.InvalidInputError, match="n must be >= 1"):
+        collect_traces("narrow_passage", 0)
+
+
+def test_landmarks_observer_needs_corners():
+    world = derrt.World([(0, 10), (0, 10)])
+    with pytest.raises(derrt.InvalidInputError, match="four corners"):
+        Landmarks().features(derrt.Problem(world, (1, 1), (9, 9)), np.zeros((1, 2)))
