@@ -12,10 +12,10 @@ from .exceptions import InvalidInputError, InvalidTypeError
 
 def point(name: str, value: object, dim: int) -> np.ndarray:
     """Return ``value`` as a finite float vector of length ``dim``."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidTypeError(f"{name} must be a sequence of {dim} numbers, got {value!r}") from None
+    raw = np.asarray(value) if not isinstance(value, (str, bytes)) else np.asarray([value])
+    if raw.dtype.kind not in "iuf":
+        raise InvalidTypeError(f"{name} must be a sequence of {dim} numbers, got {value!r}")
+    arr = raw.astype(float)
     if arr.shape != (dim,):
         raise InvalidInputError(
             f"{name} must have shape ({dim},), got shape {arr.shape} from {value!r}"

@@ -51,7 +51,11 @@ def _plan(args: argparse.Namespace) -> int:
     if args.out:
         from .viz import plot
 
-        plot(result, problem, path=args.out)
+        try:
+            plot(result, problem, path=args.out)
+        except (OSError, ValueError) as exc:
+            print(f"derrt: error: cannot write {args.out!r}: {exc}", file=sys.stderr)
+            return 2
         print(f"wrote {args.out}")
     return 0
 

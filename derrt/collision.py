@@ -12,7 +12,8 @@ as the swept disc (a capsule), never by sampling points along it. Two backends:
 
 Both count every state and motion they check (``state_checks``, ``motion_checks``).
 The robot's centre must stay inside the world's bounds (the bounds are the
-configuration space); obstacles are what the disc must keep clear of.
+configuration space); obstacles are what the disc must keep clear of. Both backends
+count contact within :data:`CONTACT_TOL` of the world's diagonal as a collision.
 """
 
 from __future__ import annotations
@@ -27,6 +28,11 @@ from .exceptions import InvalidInputError
 from .world import World
 
 BACKENDS = ("auto", "vector", "fcl")
+#: Contact tolerance, as a fraction of the world's diagonal: a disc closer than
+#: ``robot_radius + CONTACT_TOL * diagonal`` to an obstacle collides. It makes
+#: touching a collision in both backends despite float rounding, and keeps FCL (whose
+#: internal tolerances are absolute) exact-up-to-tolerance at any world scale.
+CONTACT_TOL = 1e-9
 #: In the "auto" backend, batches at least this large go to NumPy, smaller ones to FCL.
 AUTO_BATCH = 12
 
@@ -161,7 +167,8 @@ class VectorChecker(CollisionChecker):
             lo = np.fmin(np.nanmin(self._ga, axis=1), np.nanmin(self._gb, axis=1))
             hi = np.fmax(np.nanmax(self._ga, axis=1), np.nanmax(self._gb, axis=1))
         self._group_lo, self._group_hi = lo, hi                    # exact boxes (ray test)
-        self._reach_lo, self._reach_hi = lo - self.robot_radius, hi + self.robot_radius
+        self._clearance = self.robot_radius + CONTACT_TOL * world.diagonal  # d <= this collides
+        self._reach_lo, self._reach_hi = lo - self._clearance, hi + self._clearance
 
     def _inside(self, p: np.ndarray) -> np.ndarray:
         """Points inside an obstacle: even-odd rule over the groups a +x ray can cross."""
@@ -191,7 +198,7 @@ class VectorChecker(CollisionChecker):
             g = self._ga.shape[1]
             d = segment_segment_distance(np.repeat(a[seg], g, axis=0), np.repeat(b[seg], g, axis=0),
                                          self._ga[grp].reshape(-1, 2), self._gb[grp].reshape(-1, 2))
-            close = (d <= self.robot_radius).reshape(-1, g).any(axis=1)   # NaN padding: False
+            close = (d <= self._clearance).reshape(-1, g).any(axis=1)   # NaN padding: False
             hit[seg[close]] = True
         return hit
 
@@ -294,12 +301,15 @@ class FCLChecker(CollisionChecker):
         import fcl  # imported here so the NumPy backend never needs the extension
 
         self._fcl = fcl
-        # FCL reports exact contact as free; a margin far below any meaningful
-        # distance makes contact a collision, as in the NumPy backend (d <= r).
-        self._radius = self.robot_radius + 1e-9 * max(1.0, world.diagonal)
+        # FCL's tolerances are absolute, so it works in a frame where the world's
+        # diagonal is 1: translate by the lower bounds, scale by 1 / diagonal.
+        self._origin, self._scale = world.low.copy(), world.diagonal
+        unit = (shapely.transform(world.obstacle_union, lambda c: (c - self._origin) / self._scale)
+                if world.obstacles else world.obstacle_union)   # no obstacles: any dimension
+        self._radius = self.robot_radius / self._scale + CONTACT_TOL
         self._half_height = 1.0 + 2.0 * self._radius  # prisms taller than the robot
         self._objects = [fcl.CollisionObject(g, fcl.Transform())
-                         for g in _convex_prisms(world.obstacle_union, self._half_height, fcl)]
+                         for g in _convex_prisms(unit, self._half_height, fcl)]
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         self._manager.registerObjects(self._objects)
         self._manager.setup()
@@ -314,9 +324,12 @@ class FCLChecker(CollisionChecker):
 
     def _states_clear(self, p: np.ndarray) -> np.ndarray:
         sphere = self._fcl.Sphere(self._radius)
+        p = (p - self._origin) / self._scale
         return np.array([not self._collides(sphere, None, x) for x in p], dtype=bool)
 
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        a = (a - self._origin) / self._scale
+        b = (b - self._origin) / self._scale
         out = np.empty(len(a), dtype=bool)
         for i, (s, e) in enumerate(zip(a, b)):
             u = e - s

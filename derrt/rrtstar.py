@@ -31,8 +31,9 @@ STEP_FRACTION = 0.2
 REWIRE_FACTOR = 1.1
 #: Samples drawn (and their nearest neighbours looked up) per batch.
 SAMPLE_CHUNK = 64
-#: A rewire must save more than this much cost (guards against float ties and cycles).
-COST_EPS = 1e-9
+#: A rewire must save more than this fraction of the world's diagonal in cost (guards
+#: against float ties and cycles at any scale).
+COST_EPS = 1e-11
 
 
 def k_rrt(dim: int, rewire_factor: float = REWIRE_FACTOR) -> float:
@@ -96,6 +97,8 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         steer = Steer() if model is None else _model_steer(model, config.k)
     elif model is not None:
         raise InvalidInputError("pass either model= or steer=, not both")
+    elif not isinstance(steer, Steer):
+        raise InvalidTypeError(f"steer must be a derrt.Steer, got {type(steer).__name__}")
     checker = make_checker(problem.world, problem.robot_radius, collision)
     step = config.step_size if config.step_size is not None else STEP_FRACTION * problem.world.diagonal
     return RRTStar(problem, checker, steer, step, config).solve()
@@ -124,6 +127,7 @@ class RRTStar:
         self.steer = steer
         self.step_size = float(step_size)
         self.config = config
+        self.cost_eps = COST_EPS * problem.world.diagonal
 
     def solve(self) -> PlanResult:
         p, cfg, checker = self.problem, self.config, self.checker
@@ -146,7 +150,8 @@ class RRTStar:
         if tracks:
             steer.node_added(tree, 0)
 
-        goal, goal_r2 = p.goal, p.goal_radius ** 2
+        with np.errstate(over="ignore"):  # a radius beyond 1e154 squares to inf: everything is goal
+            goal, goal_r2 = p.goal, float(np.square(p.goal_radius))
         low, high = p.world.low, p.world.high
         step = self.step_size
         reach = step * (1.0 + 1e-9)  # connections up to step_size, float round-off included
@@ -225,12 +230,12 @@ class RRTStar:
             return i_near, cost
         via = costs[near] + dist
         best = int(via.argmin())
-        if via[best] >= cost - COST_EPS:
+        if via[best] >= cost - self.cost_eps:
             return i_near, cost
         nodes = self.tree.nodes
         if self.checker.motion_valid(nodes[near[best]], x_new):
             return int(near[best]), float(via[best])
-        cheaper = (via < cost - COST_EPS).nonzero()[0]
+        cheaper = (via < cost - self.cost_eps).nonzero()[0]
         order = cheaper[np.argsort(via[cheaper])]
         order = order[order != best]
         lo, size = 0, 4
@@ -253,7 +258,7 @@ class RRTStar:
         tree = self.tree
         costs = tree.costs
         through = cost + dist
-        better = (through < costs[near] - COST_EPS).nonzero()[0]
+        better = (through < costs[near] - self.cost_eps).nonzero()[0]
         if not better.size:
             return
         if better.size > 1:
@@ -262,7 +267,7 @@ class RRTStar:
         ok = self.checker.motions_valid(tree.nodes[i_new], tree.nodes[targets])
         steer = self.steer if self.steer.tracks_nodes else None
         for t, c in zip(targets[ok].tolist(), through[better][ok].tolist()):
-            if c < costs[t] - COST_EPS:
+            if c < costs[t] - self.cost_eps:
                 moved = tree.reparent(t, i_new, c)
                 if steer is not None:
                     steer.parents_changed(tree, moved)

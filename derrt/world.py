@@ -18,6 +18,7 @@ import shapely.validation
 from shapely.geometry import MultiPolygon, Polygon, box, mapping, shape
 from shapely.geometry.base import BaseGeometry
 
+from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
 
 
@@ -31,6 +32,9 @@ class World:
     def __init__(self, bounds: Sequence[Sequence[float]],
                  obstacles: Iterable[BaseGeometry] = ()) -> None:
         self.bounds = _check_bounds(bounds)
+        if isinstance(obstacles, BaseGeometry) or not isinstance(obstacles, Iterable):
+            raise InvalidTypeError("obstacles must be a sequence of shapely polygons "
+                                   f"(wrap a single one in a list), got {type(obstacles).__name__}")
         polys = tuple(_check_obstacle(i, g) for i, g in enumerate(obstacles))
         if polys and self.dim != 2:
             raise InvalidInputError(
@@ -72,8 +76,7 @@ class World:
         """
         if self.dim != 2:
             raise InvalidInputError(f"occupancy needs a 2D world, this one has dim {self.dim}")
-        if not resolution > 0:
-            raise InvalidInputError(f"resolution must be > 0, got {resolution!r}")
+        _validate.real("resolution", resolution, minimum=0.0, strict=True)
         nx, ny = (np.ceil(self.extent / resolution - 1e-9)).astype(int)
         grid = np.zeros((ny, nx), dtype=bool)
         if not self.obstacles:
@@ -99,9 +102,9 @@ class World:
             if not np.isin(g, (0, 1)).all():
                 raise InvalidInputError("grid must be boolean (or 0/1); got other values")
             g = g.astype(bool)
-        if not (np.isscalar(resolution) and np.isfinite(resolution) and resolution > 0):
-            raise InvalidInputError(f"resolution must be a finite number > 0, got {resolution!r}")
-        ox, oy = (float(v) for v in origin)
+        res = _validate.real("resolution", resolution, minimum=0.0, strict=True)
+        ox, oy = _validate.point("origin", origin, 2)
+        resolution = res
         ny, nx = g.shape
         rects = []
         for row in range(ny):  # merge each row's runs of occupied cells into one box
@@ -154,13 +157,27 @@ def _check_bounds(bounds: object) -> np.ndarray:
         i = int(bad[0])
         raise InvalidInputError(
             f"bounds for dimension {i} are empty or inverted: low={b[i, 0]}, high={b[i, 1]}")
+    extent = b[:, 1] - b[:, 0]
+    if np.abs(b).max() > MAX_COORDINATE or extent.min() < MIN_EXTENT \
+            or extent.min() < 1e-9 * np.abs(b).max():
+        raise InvalidInputError(
+            f"bounds {b.tolist()} are outside the supported range: coordinates up to "
+            f"{MAX_COORDINATE:g}, every extent at least {MIN_EXTENT:g} and 1e-9 of the largest "
+            "coordinate (squared distances must neither overflow nor vanish); rescale the units")
     return b
+
+
+#: Largest coordinate magnitude and smallest extent a world may have.
+MAX_COORDINATE = 1e100
+MIN_EXTENT = 1e-100
 
 
 def _check_obstacle(i: int, geom: object) -> BaseGeometry:
     if not isinstance(geom, (Polygon, MultiPolygon)):
         raise InvalidTypeError(
             f"obstacle {i} must be a shapely Polygon or MultiPolygon, got {type(geom).__name__}")
+    if geom.has_z:
+        raise InvalidInputError(f"obstacle {i} has z coordinates; obstacles are 2D polygons")
     if not geom.is_valid:
         raise InvalidInputError(
             f"obstacle {i} is not a valid polygon ({shapely.validation.explain_validity(geom)})")

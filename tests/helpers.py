@@ -48,8 +48,10 @@ def segments_clear_exact(problem: derrt.Problem, a: np.ndarray, b: np.ndarray) -
     return shapely.distance(lines, union) > problem.robot_radius
 
 
-def path_clear_sampled(problem: derrt.Problem, path: np.ndarray, spacing: float = 0.02) -> bool:
-    """Fine-resolution check: points every ``spacing`` along the path keep clear by > r."""
+def path_clear_sampled(problem: derrt.Problem, path: np.ndarray, spacing: float | None = None) -> bool:
+    """Fine-resolution check: points every ``spacing`` (default 1/5000 of the world's
+    diagonal) along the path keep clear by > r."""
+    spacing = spacing or problem.world.diagonal / 5000
     union = problem.world.obstacle_union
     pts = [path[:1]]
     for p, q in zip(path[:-1], path[1:]):

@@ -12,12 +12,14 @@ import math
 import numpy as np
 import shapely
 
+from derrt.collision import CONTACT_TOL
 from derrt.rrtstar import COST_EPS, SAMPLE_CHUNK, draw_samples, k_rrt, rewire_neighbors
 
 
 def reference_rrtstar(problem, max_samples: int, step_size: float, seed: int, goal_bias: float = 0.05):
     union = problem.world.obstacle_union
-    r = problem.robot_radius
+    r = problem.robot_radius + CONTACT_TOL * problem.world.diagonal   # contact counts as collision
+    eps = COST_EPS * problem.world.diagonal
     low, high = problem.world.low, problem.world.high
 
     def valid(a, b):
@@ -51,7 +53,7 @@ def reference_rrtstar(problem, max_samples: int, step_size: float, seed: int, go
             near = [int(i) for i in np.argsort(dist, kind="stable")[:k] if dist[i] <= reach]
             parent, cost = i_near, costs[i_near] + d_near
             for i in sorted(near, key=lambda i: costs[i] + dist[i]):
-                if costs[i] + dist[i] >= cost - COST_EPS:
+                if costs[i] + dist[i] >= cost - eps:
                     break
                 if valid(pts[i], x_new):
                     parent, cost = i, costs[i] + dist[i]
@@ -61,8 +63,8 @@ def reference_rrtstar(problem, max_samples: int, step_size: float, seed: int, go
             costs.append(cost)
             new = len(nodes) - 1
             through = {i: cost + dist[i] for i in near}
-            for i in sorted(i for i in near if through[i] < costs[i] - COST_EPS):
-                if valid(x_new, pts[i]) and through[i] < costs[i] - COST_EPS:
+            for i in sorted(i for i in near if through[i] < costs[i] - eps):
+                if valid(x_new, pts[i]) and through[i] < costs[i] - eps:
                     delta = costs[i] - through[i]
                     parents[i] = new
                     stack = [i]

@@ -50,3 +50,20 @@ def test_plot_draws_every_demo_world(tmp_path):
 def test_demo_name_errors():
     with pytest.raises(derrt.InvalidInputError, match="unknown demo world 'nope'; valid names"):
         demo("nope")
+
+
+def test_cli_uses_the_world_files_step_size(tmp_path, capsys):
+    problem = demo("empty").problem
+    path = tmp_path / "w.json"
+    for step in (1.0, 50.0):
+        path.write_text(json.dumps(problem.to_dict() | {"step_size": step}))
+        assert main(["plan", "--world", str(path), "--samples", "40", "--goal-bias", "1.0"]) == 0
+        out = capsys.readouterr().out
+        # goal bias 1: every sample is the goal; with a step of 1 the tree crawls 1 m per
+        # iteration and never arrives (127 m away); with 50 it arrives in 3 steps
+        assert ("status=EXACT" in out) == (step == 50.0)
+
+
+def test_cli_reports_an_unwritable_picture(tmp_path, capsys):
+    assert main(["plan", "--world", "empty", "--samples", "20", "--out", str(tmp_path / "no" / "x.png")]) == 2
+    assert "cannot write" in capsys.readouterr().err

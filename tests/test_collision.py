@@ -91,3 +91,39 @@ def test_unknown_backend_and_bad_radius():
         make_checker(world, 0.0, "gpu")
     with pytest.raises(InvalidInputError, match="robot_radius"):
         make_checker(world, -1.0)
+
+
+@pytest.mark.parametrize("backend", ["vector", "fcl", "auto"])
+def test_contact_is_a_collision_on_slanted_edges(backend):
+    tri = shapely.Polygon([(0.3, 0.1), (7.7, 1.9), (3.1, 8.3)])
+    world = World([(-1, 10), (-1, 10)], [tri])
+    c = make_checker(world, 0.0, backend)
+    t = np.linspace(0.01, 0.99, 200)[:, None]
+    on_edge = np.array([0.3, 0.1]) + t * np.array([7.4, 1.8])
+    assert not c.states_valid(on_edge).any()
+    outside = np.array([[5.0, -0.9]] * len(on_edge))
+    assert not c.motions_valid(outside, on_edge).any()
+    normal = np.array([1.8, -7.4]) / np.hypot(1.8, 7.4)          # outward, away from the triangle
+    assert c.states_valid(on_edge + 1e-6 * normal).all()
+
+
+@given(seed=st.integers(0, 5000), m=st.integers(1, 11))
+def test_auto_small_batches_agree_with_geos(seed, m):
+    world = random_world(seed)
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(world.low, world.high, (m, 2))
+    b = np.clip(a + rng.normal(0, 5, (m, 2)), world.low, world.high)
+    assert np.array_equal(make_checker(world, 0.4, "auto").motions_valid(a, b), _reference(world, 0.4, a, b))
+
+
+@pytest.mark.parametrize("scale", [1e-8, 1e-3, 1e4, 1e9])
+@pytest.mark.parametrize("backend", ["vector", "fcl"])
+def test_backends_are_exact_at_any_scale(scale, backend):
+    world = World([(0, 20 * scale), (0, 20 * scale)], [box(8 * scale, 0, 10 * scale, 12 * scale)])
+    c = make_checker(world, 0.5 * scale, backend)
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 20 * scale, (300, 2))
+    b = rng.uniform(0, 20 * scale, (300, 2))
+    assert np.array_equal(c.motions_valid(a, b), _reference(world, 0.5 * scale, a, b))
+    inside = np.array([[8.5, 3.0], [9.0, 11.0]]) * scale          # wholly inside the wall
+    assert not c.motions_valid(inside[:1], inside[1:]).any()

@@ -39,5 +39,5 @@ def test_splits_are_disjoint_and_seeded():
 def test_bad_split_or_seed():
     with pytest.raises(derrt.InvalidInputError, match="unknown split 'val'"):
         narrow_passage("val", 0)
-    with pytest.raises(derrt.InvalidInputError, match="seed must be an integer >= 0"):
+    with pytest.raises(derrt.InvalidInputError, match="seed must be >= 0"):
         narrow_passage("train", -1)

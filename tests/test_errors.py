@@ -81,3 +81,29 @@ def test_unreachable_goal_is_approximate_not_a_hang():
 def test_a_model_is_refused_until_model_steering_exists():
     with pytest.raises(InvalidInputError, match="model-guided steering"):
         derrt.plan(problem(), model=object())
+
+
+@pytest.mark.parametrize("make, exc, match", [
+    (lambda: derrt.World([(0, 1), (0, 1)], box(0, 0, 0.5, 0.5)), InvalidTypeError, "sequence of shapely polygons"),
+    (lambda: derrt.World([(0, 1), (0, 1)], None), InvalidTypeError, "sequence of shapely polygons"),
+    (lambda: derrt.World([(0, 1), (0, 1)], [box(0, 0, 0.5, 0.5).buffer(0).__class__(
+        [(0, 0, 1), (0.5, 0, 1), (0.5, 0.5, 1)])]), InvalidInputError, "z coordinates"),
+    (lambda: derrt.World([(0, 1e160), (0, 1)]), InvalidInputError, "supported range"),
+    (lambda: derrt.World([(0, 1e-120), (0, 1e-120)]), InvalidInputError, "supported range"),
+    (lambda: derrt.World([(1e12, 1e12 + 1e-3), (0, 1)]), InvalidInputError, "supported range"),
+    (lambda: derrt.World.from_occupancy(np.zeros((2, 2), bool), origin=(1, 2, 3)), InvalidInputError,
+     r"origin must have shape \(2,\)"),
+    (lambda: derrt.World.from_occupancy(np.zeros((2, 2), bool), resolution=True), InvalidTypeError,
+     "resolution must be a number"),
+    (lambda: problem(start=(True, False)), InvalidTypeError, "start must be a sequence of 2 numbers"),
+    (lambda: problem(goal=["1", "2"]), InvalidTypeError, "goal must be a sequence of 2 numbers"),
+    (lambda: derrt.plan(problem(), steer=object()), InvalidTypeError, "steer must be a derrt.Steer"),
+])
+def test_more_bad_inputs(make, exc, match):
+    with pytest.raises(exc, match=match):
+        make()
+
+
+def test_huge_goal_radius_is_just_a_large_goal():
+    r = derrt.plan(problem(goal_radius=1e300), max_samples=5, seed=0)
+    assert r.solved and r.cost == 0.0

@@ -129,3 +129,32 @@ def test_steering_hooks_keep_cached_node_state_current():
     np.testing.assert_allclose(cached, r.tree.costs, rtol=1e-9, atol=1e-9)
     plain = derrt.plan(problem, max_samples=800, seed=3)
     np.testing.assert_array_equal(plain.tree.parents, r.tree.parents)  # same steer, same plan
+
+
+@pytest.mark.parametrize("seed", [3, 5, 7, 9])
+def test_backends_grow_identical_trees(seed):
+    problem = random_problem(seed, robot_radius=0.2)
+    trees = [derrt.plan(problem, max_samples=400, seed=seed, step_size=4.0, collision=b).tree
+             for b in ("vector", "fcl", "auto")]
+    for t in trees[1:]:
+        np.testing.assert_array_equal(t.parents, trees[0].parents)
+        np.testing.assert_array_equal(t.nodes, trees[0].nodes)
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-4, 1e5])
+def test_planning_is_scale_free(scale):
+    from shapely.affinity import scale as scale_geom
+
+    from derrt.envs import demo
+
+    base = demo("maze").problem
+    world = derrt.World(base.world.bounds * scale,
+                        [scale_geom(g, scale, scale, origin=(0, 0)) for g in base.world.obstacles])
+    problem = derrt.Problem(world, base.start * scale, base.goal * scale, goal_radius=base.goal_radius * scale,
+                            robot_radius=base.robot_radius * scale)
+    unit = derrt.plan(base, max_samples=1500, seed=4)
+    scaled = derrt.plan(problem, max_samples=1500, seed=4)
+    assert scaled.solved == unit.solved
+    assert scaled.cost / scale == pytest.approx(unit.cost, rel=0.02)
+    assert_tree_consistent(problem, scaled.tree)
+    assert_valid_solution(problem, scaled)

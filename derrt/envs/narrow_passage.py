@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import box
 
+from .. import _validate
 from ..exceptions import InvalidInputError
 from ..problem import Problem
 from ..world import World
@@ -57,9 +58,8 @@ def split_rng(split: str, seed: int) -> np.random.Generator:
     """The generator of one split's instance ``seed``: disjoint streams per split."""
     if split not in SPLITS:
         raise InvalidInputError(f"unknown split {split!r}; valid splits are {sorted(SPLITS)!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InvalidInputError(f"seed must be an integer >= 0, got {seed!r}")
-    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(SPLITS[split],)))
+    seed = _validate.integer("seed", seed, minimum=0)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(SPLITS[split],)))
 
 
 def narrow_passage(split: str = "test", seed: int = 0, *, spec: PassageSpec | None = None) -> Scenario:

@@ -112,7 +112,7 @@ def em_step(params: HMMParams, x: np.ndarray, lengths: np.ndarray,
     means[unused] = params.means[unused]
     variances[unused] = params.variances[unused]
     variances = np.maximum(variances, variance_floor)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # rows never left: kept below
         log_pi = np.log(pi_acc / pi_acc.sum())
         a_rows = a_acc - logsumexp(a_acc, axis=1)[:, None]
     a_rows = np.where(np.isfinite(logsumexp(a_acc, axis=1))[:, None], a_rows, params.log_a)

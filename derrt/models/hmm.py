@@ -1,0 +1,118 @@
+"""``HMMSteering``: a hidden Markov model over the steps of good paths.
+
+Discrete hidden states (default 3) with diagonal Gaussian emissions over each step's
+observation: the step scaled by the steering range, then the observer's features at
+the step's end (:func:`derrt.models.base.step_observations`). Trained by Baum-Welch
+on traces; numerics in :mod:`derrt.models.hmm_math`.
+
+The cached state is the log of the *predictive* distribution over the next hidden
+state, ``log P(s_{t+1} | o_1..t)``, so a candidate's score is exactly the forward
+recursion's increment::
+
+    log P(o_1..t, o) - log P(o_1..t) = logsumexp_j( state_j + log b_j(o) )
+
+and its next state is ``forward_step(state + log b(o) - score)``. At the root the
+state is ``log pi``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import InvalidInputError
+from ..observers import Landmarks, Observer
+from . import hmm_math
+from .base import NotFittedError, step_observations
+
+
+class HMMSteering:
+    """A Gaussian HMM that scores candidate steps (scikit-learn estimator contract)."""
+
+    kind = "hmm"
+
+    def __init__(self, n_states: int = 3, observer: Observer | None = None, *, n_iter: int = 100,
+                 tol: float = 1e-3, variance_floor: float = 1e-3, seed: int = 0) -> None:
+        self.n_states = n_states
+        self.observer = observer if observer is not None else Landmarks()
+        self.n_iter = n_iter
+        self.tol = tol
+        self.variance_floor = variance_floor
+        self.seed = seed
+
+    # -- the SequenceModel seam ------------------------------------------------------------
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        return ("step_x", "step_y", *self.observer.feature_names)
+
+    def initial_state(self, problem) -> np.ndarray:
+        return self._params().log_pi.copy()
+
+    def score(self, state, x_from, candidates, mu, features):
+        p = self._params()
+        obs = step_observations(x_from, candidates, features, self.step_size_)
+        joint = state[None, :] + p.log_b(obs)                       # (k, S)
+        log_p = hmm_math.logsumexp(joint, axis=1)                   # (k,)
+        return log_p, hmm_math.forward_step(joint - log_p[:, None], p.log_a)
+
+    def advance(self, state, x_from, x_to, features):
+        p = self._params()
+        obs = step_observations(x_from, x_to[None], features[None], self.step_size_)
+        joint = state + p.log_b(obs)[0]
+        return hmm_math.forward_step(joint - hmm_math.logsumexp(joint), p.log_a)
+
+    # -- training --------------------------------------------------------------------------
+    def observations(self, traces) -> tuple[np.ndarray, np.ndarray]:
+        """Every trace's step observations, concatenated, plus lengths."""
+        xs = []
+        for i, path in enumerate(traces.paths):
+            if len(path) < 2:
+                continue
+            problem = traces.problem(i)
+            xs.append(step_observations(path[:-1], path[1:], self.observer.features(problem, path[1:]),
+                                        traces.step_size))
+        if not xs:
+            raise InvalidInputError("the traces hold no path with at least one step")
+        return np.concatenate(xs), np.array([len(x) for x in xs])
+
+    def fit(self, traces) -> HMMSteering:
+        x, lengths = self.observations(traces)
+        rng = np.random.default_rng(self.seed)
+        self.params_, self.monitor_ = hmm_math.fit_hmm(
+            x, lengths, self.n_states, rng, n_iter=self.n_iter, tol=self.tol,
+            variance_floor=self.variance_floor)
+        self.step_size_ = float(traces.step_size)
+        return self
+
+    def _params(self) -> hmm_math.HMMParams:
+        try:
+            return self.params_
+        except AttributeError:
+            raise NotFittedError("this HMMSteering is not fitted yet; call fit(traces) or load a model") from None
+
+    # -- files -----------------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        from .io import save_model
+
+        p = self._params()
+        save_model(path, self, {"log_pi": p.log_pi, "log_a": p.log_a, "means": p.means,
+                                "variances": p.variances},
+                   {"n_states": self.n_states, "step_size": self.step_size_,
+                    "variance_floor": self.variance_floor})
+
+    @classmethod
+    def from_saved(cls, observer: Observer, hyper: dict, arrays: dict) -> HMMSteering:
+        model = cls(int(hyper["n_states"]), observer, variance_floor=float(hyper["variance_floor"]))
+        params = hmm_math.HMMParams(arrays["log_pi"], arrays["log_a"], arrays["means"], arrays["variances"])
+        s, f = params.means.shape
+        if s != model.n_states or params.log_a.shape != (s, s) or params.variances.shape != (s, f) \
+                or params.log_pi.shape != (s,):
+            raise InvalidInputError(f"inconsistent HMM parameter shapes in the file (states {s})")
+        if f != len(model.feature_names):
+            raise InvalidInputError(
+                f"the model's emissions have {f} features but its observer {observer.name!r} "
+                f"gives {len(model.feature_names)} ({', '.join(model.feature_names)})")
+        model.params_ = params
+        model.step_size_ = float(hyper["step_size"])
+        return model
