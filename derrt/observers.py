@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
-import shapely
 
 from .exceptions import InvalidInputError
 from .problem import Problem
@@ -44,16 +43,33 @@ class Landmarks:
     name = "landmarks"
     feature_names = ("entrance_distance", "inside", "x", "y")
 
-    def features(self, problem: Problem, points: np.ndarray) -> np.ndarray:
+    def __init__(self) -> None:
+        self._problem: Problem | None = None   # the last problem seen, and what it implies
+
+    def _prepare(self, problem: Problem) -> None:
         corners = _corners(problem)
-        p = np.atleast_2d(np.asarray(points, dtype=float))
-        entrance = corners[:2].mean(axis=0)
         w = problem.world
-        dist = np.linalg.norm(p - entrance, axis=1) / w.diagonal
-        hull = shapely.MultiPoint(corners).convex_hull
-        inside = shapely.covers(hull, shapely.points(p)).astype(float)
-        xy = (p - w.low) / w.extent
-        return np.column_stack([dist, inside, xy])
+        ring = corners[[0, 2, 3, 1]]               # entrance lower -> exit lower -> exit upper -> ...
+        self._entrance = corners[:2].mean(axis=0)
+        self._diagonal = w.diagonal
+        ab = np.roll(ring, -1, axis=0) - ring
+        # edge j's side test ab_j x (p - a_j) as one product: p @ normals + offsets
+        self._normals = np.stack([-ab[:, 1], ab[:, 0]])                  # (2, 4)
+        self._offsets = ab[:, 1] * ring[:, 0] - ab[:, 0] * ring[:, 1]     # (4,)
+        self._low, self._extent = w.low, w.extent
+        self._problem = problem
+
+    def features(self, problem: Problem, points: np.ndarray) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        out = np.empty((len(p), 4))
+        d = p - self._entrance
+        out[:, 0] = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) / self._diagonal
+        side = p @ self._normals + self._offsets                          # (m, 4)
+        out[:, 1] = (side.min(axis=1) >= 0) | (side.max(axis=1) <= 0)
+        out[:, 2:] = (p - self._low) / self._extent
+        return out
 
     def config(self) -> dict:
         return {}

@@ -65,7 +65,7 @@ class PlannerConfig:
     max_samples: int = 1000
     step_size: float | None = None   # None: STEP_FRACTION x the world's diagonal
     goal_bias: float = 0.05
-    k: int = 10                      # candidates per expansion (model-guided steering only)
+    k: int = 10                      # candidates per expansion (DeRRT* only)
     seed: int | None = None
     time_limit: float | None = None  # seconds; None: no limit
 
@@ -105,16 +105,13 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
 
 
 def _model_steer(model, k: int) -> Steer:
-    # The sequence models and their steering (DeRRT*) arrive in a later release;
-    # until then a model is refused loudly rather than silently ignored.
-    raise InvalidInputError(
-        f"model-guided steering (DeRRT*) is not available in derrt {_version()} yet; got model={model!r}")
+    from .models.base import SequenceModel
+    from .steering import ModelSteer
 
-
-def _version() -> str:
-    from . import __version__
-
-    return __version__
+    if not isinstance(model, SequenceModel):
+        raise InvalidTypeError(
+            f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}")
+    return ModelSteer(model, k=k)
 
 
 class RRTStar:

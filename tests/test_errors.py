@@ -78,11 +78,6 @@ def test_unreachable_goal_is_approximate_not_a_hang():
     assert (r.tree.nodes[:, 0] < 4).all()
 
 
-def test_a_model_is_refused_until_model_steering_exists():
-    with pytest.raises(InvalidInputError, match="model-guided steering"):
-        derrt.plan(problem(), model=object())
-
-
 @pytest.mark.parametrize("make, exc, match", [
     (lambda: derrt.World([(0, 1), (0, 1)], box(0, 0, 0.5, 0.5)), InvalidTypeError, "sequence of shapely polygons"),
     (lambda: derrt.World([(0, 1), (0, 1)], None), InvalidTypeError, "sequence of shapely polygons"),

@@ -51,7 +51,10 @@ def step_observations(x_from: np.ndarray, points: np.ndarray, features: np.ndarr
     """What a model observes of steps ``x_from -> points[i]``: the step scaled by the
     steering range (inside the unit disc) followed by the observer's features at the
     point. (k, 2 + F)."""
-    return np.column_stack([(points - x_from) / step_size, features])
+    out = np.empty((len(points), 2 + features.shape[1]))
+    out[:, :2] = (points - x_from) / step_size
+    out[:, 2:] = features
+    return out
 
 
 class NotFittedError(ValueError):

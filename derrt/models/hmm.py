@@ -50,17 +50,32 @@ class HMMSteering:
         return self._params().log_pi.copy()
 
     def score(self, state, x_from, candidates, mu, features):
-        p = self._params()
         obs = step_observations(x_from, candidates, features, self.step_size_)
-        joint = state[None, :] + p.log_b(obs)                       # (k, S)
-        log_p = hmm_math.logsumexp(joint, axis=1)                   # (k,)
-        return log_p, hmm_math.forward_step(joint - log_p[:, None], p.log_a)
+        joint = state[None, :] + self._log_b(obs)                   # (k, S)
+        m = joint.max(axis=1, keepdims=True)                        # emissions are finite
+        post = np.exp(joint - m)                                    # (k, S), unnormalised
+        total = post.sum(axis=1, keepdims=True)
+        log_p = (np.log(total) + m)[:, 0]                           # (k,)
+        # next state: log of (posterior @ A), the predictive distribution
+        with np.errstate(divide="ignore"):                          # a state A never enters
+            return log_p, np.log((post / total) @ self._transition)
 
     def advance(self, state, x_from, x_to, features):
-        p = self._params()
-        obs = step_observations(x_from, x_to[None], features[None], self.step_size_)
-        joint = state + p.log_b(obs)[0]
-        return hmm_math.forward_step(joint - hmm_math.logsumexp(joint), p.log_a)
+        return self.score(state, x_from, x_to[None], None, features[None])[1][0]
+
+    def _log_b(self, obs: np.ndarray) -> np.ndarray:
+        """Emission log-densities (k, S) as two small matrix products (the Gaussian's
+        quadratic expanded), which is what makes scoring k candidates cheap."""
+        try:
+            quad, lin, const = self._emission_terms
+        except AttributeError:
+            p = self._params()
+            inv = 1.0 / p.variances                                            # (S, F)
+            quad, lin = (-0.5 * inv).T, (p.means * inv).T                      # (F, S)
+            const = -0.5 * ((p.means ** 2 * inv).sum(1) + np.log(p.variances).sum(1)
+                            + p.means.shape[1] * hmm_math.LOG_2PI)
+            self._emission_terms = (quad, lin, const)
+        return (obs * obs) @ quad + obs @ lin + const
 
     # -- training --------------------------------------------------------------------------
     def observations(self, traces) -> tuple[np.ndarray, np.ndarray]:
@@ -79,11 +94,21 @@ class HMMSteering:
     def fit(self, traces) -> HMMSteering:
         x, lengths = self.observations(traces)
         rng = np.random.default_rng(self.seed)
+        self.__dict__.pop("_emission_terms", None)
+        self.__dict__.pop("_transition_matrix", None)
         self.params_, self.monitor_ = hmm_math.fit_hmm(
             x, lengths, self.n_states, rng, n_iter=self.n_iter, tol=self.tol,
             variance_floor=self.variance_floor)
         self.step_size_ = float(traces.step_size)
         return self
+
+    @property
+    def _transition(self) -> np.ndarray:
+        try:
+            return self._transition_matrix
+        except AttributeError:
+            self._transition_matrix = np.exp(self._params().log_a)
+            return self._transition_matrix
 
     def _params(self) -> hmm_math.HMMParams:
         try:

@@ -20,18 +20,19 @@ LOG_2PI = float(np.log(2.0 * np.pi))
 
 def logsumexp(a: np.ndarray, axis: int = -1) -> np.ndarray:
     """log(sum(exp(a))) along ``axis``, stable, with all -inf giving -inf."""
-    m = np.max(a, axis=axis, keepdims=True)
-    m = np.where(np.isfinite(m), m, 0.0)
+    m = a.max(axis=axis, keepdims=True)
+    if not np.isfinite(m).all():
+        m = np.where(np.isfinite(m), m, 0.0)
     with np.errstate(divide="ignore"):
-        out = np.log(np.sum(np.exp(a - m), axis=axis, keepdims=True)) + m
-    return np.squeeze(out, axis=axis)
+        out = np.log(np.exp(a - m).sum(axis=axis, keepdims=True)) + m
+    return out.squeeze(axis=axis)
 
 
 def gaussian_log_density(x: np.ndarray, means: np.ndarray, variances: np.ndarray) -> np.ndarray:
     """log N(x; mean_s, diag(var_s)) for every row of x (N, F) and state s: (N, S)."""
     diff = x[:, None, :] - means[None, :, :]                        # (N, S, F)
-    return -0.5 * (np.sum(diff * diff / variances[None], axis=2)
-                   + np.sum(np.log(variances), axis=1)[None] + x.shape[1] * LOG_2PI)
+    return -0.5 * (np.einsum("nsf,nsf,sf->ns", diff, diff, 1.0 / variances)
+                   + (np.log(variances).sum(axis=1) + x.shape[1] * LOG_2PI)[None])
 
 
 def forward(log_pi: np.ndarray, log_a: np.ndarray, log_b: np.ndarray) -> tuple[float, np.ndarray]:

@@ -1,0 +1,159 @@
+"""DeRRT*: the model seam, cached states on the tree, HMMSteering, model files."""
+
+import json
+
+import numpy as np
+import pytest
+
+import derrt
+from derrt.envs import narrow_passage
+from derrt.models import HMMSteering, load
+from derrt.observers import Landmarks
+from derrt.steering import ModelSteer
+from derrt.traces import collect_traces
+
+from .helpers import assert_tree_consistent, assert_valid_solution
+
+
+@pytest.fixture(scope="module")
+def traces():
+    return collect_traces("narrow_passage", 6, samples=2500, n_jobs=1, progress=False)
+
+
+@pytest.fixture(scope="module")
+def hmm(traces):
+    return HMMSteering(seed=0).fit(traces)
+
+
+class CountingModel:
+    """A stub model: likelihood prefers steps along +x; state = number of steps taken."""
+
+    observer = Landmarks()
+
+    def __init__(self):
+        self.calls = []
+
+    def initial_state(self, problem):
+        return np.zeros(1)
+
+    def score(self, state, x_from, candidates, mu, features):
+        self.calls.append(len(candidates))
+        return 2.0 * (candidates[:, 0] - x_from[0]), np.repeat(state[None] + 1.0, len(candidates), 0)
+
+    def advance(self, state, x_from, x_to, features):
+        return state + 1.0
+
+    def fit(self, traces):
+        return self
+
+    def save(self, path):
+        raise NotImplementedError
+
+
+def _depths(tree):
+    depth = np.zeros(len(tree), int)
+    for i in range(1, len(tree)):   # parents may come after children after rewiring: iterate
+        j, d = i, 0
+        while j > 0:
+            j, d = int(tree.parents[j]), d + 1
+        depth[i] = d
+    return depth
+
+
+def test_all_candidates_scored_in_one_call_and_states_track_the_tree():
+    problem = narrow_passage("train", 1).problem
+    model = CountingModel()
+    steer = ModelSteer(model, k=12)
+    result = derrt.plan(problem, steer=steer, max_samples=800, seed=2, step_size=6.0)
+    assert len(model.calls) == result.stats.samples          # one call per expansion
+    assert max(model.calls) == 12 and steer.scored == sum(model.calls)
+    states = np.array([steer.state(i)[0] for i in range(len(result.tree))])
+    np.testing.assert_array_equal(states, _depths(result.tree))   # the state is the depth
+    assert_tree_consistent(problem, result.tree)
+    assert steer.recomputed > 0                               # rewiring did move subtrees
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cached_hmm_states_equal_states_recomputed_from_the_root(hmm, seed):
+    sc = narrow_passage("test", 900 + seed)
+    steer = ModelSteer(hmm, k=10)
+    result = derrt.plan(sc.problem, steer=steer, max_samples=600, seed=seed, step_size=6.0)
+    tree = result.tree
+    for i in range(len(tree)):
+        chain = [i]
+        while chain[-1] > 0:
+            chain.append(int(tree.parents[chain[-1]]))
+        s = hmm.initial_state(sc.problem)
+        for a, b in zip(chain[::-1][:-1], chain[::-1][1:]):
+            f = hmm.observer.features(sc.problem, tree.nodes[b][None])[0]
+            s = hmm.advance(s, tree.nodes[a], tree.nodes[b], f)
+        np.testing.assert_allclose(steer.state(i), s, atol=1e-9)
+    assert_tree_consistent(sc.problem, tree)
+    if result.solved:
+        assert_valid_solution(sc.problem, result)
+
+
+def test_hmm_score_is_the_forward_increment(hmm, traces):
+    problem = traces.problem(0)
+    path = traces.paths[0]
+    feats = hmm.observer.features(problem, path[1:])
+    obs = np.column_stack([(path[1:] - path[:-1]) / traces.step_size, feats])
+    from derrt.models.hmm_math import forward
+
+    p = hmm.params_
+    full, _ = forward(p.log_pi, p.log_a, p.log_b(obs))
+    s, total = hmm.initial_state(problem), 0.0
+    for t in range(len(path) - 1):
+        log_p, nxt = hmm.score(s, path[t], path[t + 1][None], None, feats[t][None])
+        total += log_p[0]
+        s = nxt[0]
+    assert total == pytest.approx(full, rel=1e-9)
+
+
+def test_model_planning_is_deterministic_and_argmax_is_an_option(hmm):
+    sc = narrow_passage("test", 3)
+    a, b = (derrt.plan(sc.problem, model=hmm, max_samples=300, seed=5, step_size=6.0) for _ in range(2))
+    np.testing.assert_array_equal(a.tree.nodes, b.tree.nodes)
+    c = derrt.plan(sc.problem, steer=ModelSteer(hmm, argmax=True), max_samples=300, seed=5, step_size=6.0)
+    assert not np.array_equal(c.tree.nodes, a.tree.nodes)
+
+
+def test_save_load_round_trip_and_bad_files(hmm, tmp_path):
+    path = tmp_path / "m.npz"
+    hmm.save(path)
+    again = load(path)
+    problem = narrow_passage("test", 0).problem
+    cands = np.array([[10.0, 10.0], [12.0, 11.0]])
+    f = again.observer.features(problem, cands)
+    np.testing.assert_allclose(again.score(again.initial_state(problem), np.array([9.0, 9.0]), cands, None, f)[0],
+                               hmm.score(hmm.initial_state(problem), np.array([9.0, 9.0]), cands, None, f)[0])
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    with pytest.raises(derrt.InvalidInputError, match="not a readable derrt model file"):
+        load(tmp_path / "junk.npz")
+    np.savez(tmp_path / "foreign.npz", weights=np.zeros(3))
+    with pytest.raises(derrt.InvalidInputError, match="not a derrt model file"):
+        load(tmp_path / "foreign.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    header = json.loads(str(arrays.pop("derrt_header")))
+    for change, match in [({"format": 99}, "model format 99"), ({"kind": "svm"}, "unknown model kind"),
+                          ({"observer": "sonar"}, "unknown observer 'sonar'")]:
+        with open(tmp_path / "bad.npz", "wb") as fh:
+            np.savez(fh, derrt_header=np.array(json.dumps(header | change)), **arrays)
+        with pytest.raises(derrt.InvalidInputError, match=match):
+            load(tmp_path / "bad.npz")
+    arrays_wrong = arrays | {"means": arrays["means"][:, :3], "variances": arrays["variances"][:, :3]}
+    with open(tmp_path / "bad.npz", "wb") as fh:
+        np.savez(fh, derrt_header=np.array(json.dumps(header)), **arrays_wrong)
+    with pytest.raises(derrt.InvalidInputError, match="features but its observer"):
+        load(tmp_path / "bad.npz")
+
+
+def test_unfitted_model_and_bad_model_arguments():
+    problem = narrow_passage("test", 0).problem
+    with pytest.raises(ValueError, match="not fitted"):
+        derrt.plan(problem, model=HMMSteering(), max_samples=10)
+    with pytest.raises(derrt.InvalidTypeError, match="model must be a derrt sequence model"):
+        derrt.plan(problem, model=object(), max_samples=10)
+    with pytest.raises(derrt.InvalidInputError, match="classic_weight must be in"):
+        ModelSteer(HMMSteering(), classic_weight=2.0)
