@@ -24,12 +24,35 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--goal-bias", type=float, default=0.05)
     p.add_argument("--collision", choices=("auto", "vector", "fcl"), default="auto")
     p.add_argument("--out", default=None, help="write a picture of the tree and path here (PNG)")
+    t = sub.add_parser("train", help="retrain a shipped model from scratch")
+    t.add_argument("name", help="the model's name, e.g. narrow_passage_hmm")
+    t.add_argument("--out", default=None, help="where to save it (default: inside the package)")
+    t.add_argument("--traces", type=int, default=None, help="training traces (default: the recipe's)")
+    t.add_argument("--samples", type=int, default=None, help="RRT* iterations per trace (default: the recipe's)")
+    t.add_argument("--jobs", type=int, default=-1, help="parallel processes (joblib; default all cores)")
+    t.add_argument("--save-traces", default=None, help="also save the traces (.npz)")
     args = parser.parse_args(argv)
     try:
+        if args.command == "train":
+            return _train(args)
         return _plan(args)
     except DerrtError as exc:
         print(f"derrt: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _train(args: argparse.Namespace) -> int:
+    import time
+
+    from .models.training import train
+
+    t0 = time.perf_counter()
+    model, traces = train(args.name, args.out, n_traces=args.traces, samples=args.samples,
+                          n_jobs=args.jobs, traces_out=args.save_traces)
+    hist = model.monitor_.history
+    print(f"trained {args.name} on {len(traces)} traces ({sum(len(p) for p in traces.paths)} points) in "
+          f"{time.perf_counter() - t0:.1f}s; EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}")
+    return 0
 
 
 def _plan(args: argparse.Namespace) -> int:

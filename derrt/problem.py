@@ -101,6 +101,7 @@ class Stats:
     nodes: int                   # tree size at the end
     time_s: float                # wall-clock time of the planning loop
     first_solution_sample: int | None  # iteration that first reached the goal region
+    first_solution_time: float | None = None  # seconds into the loop when that happened
     state_checks: int = 0
     motion_checks: int = 0
 

@@ -155,19 +155,20 @@ class RRTStar:
         k_const = k_rrt(dim)
         motion_valid = checker.motion_valid
         goal_nodes: list[int] = []
-        first_solution = None
+        first_solution = first_solution_time = None
         diff = p.start - goal
         closest, closest_d2 = 0, float(diff @ diff)
         if closest_d2 <= goal_r2:
             goal_nodes.append(0)
-            first_solution = 0
+            first_solution, first_solution_time = 0, 0.0
         valid = rejected = samples = 0
         deadline = None if cfg.time_limit is None else time.perf_counter() + cfg.time_limit
         t0 = time.perf_counter()
 
         while samples < cfg.max_samples:
+            # whole chunks always, so a run is a prefix of any longer run with the same seed
             m = min(SAMPLE_CHUNK, cfg.max_samples - samples)
-            x_rands = draw_samples(sample_rng, m, low, high, goal, cfg.goal_bias)
+            x_rands = draw_samples(sample_rng, SAMPLE_CHUNK, low, high, goal, cfg.goal_bias)[:m]
             lookahead = index.lookahead(x_rands)
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:
@@ -196,6 +197,7 @@ class RRTStar:
                     goal_nodes.append(i_new)
                     if first_solution is None:
                         first_solution = samples
+                        first_solution_time = time.perf_counter() - t0
                 if d2 < closest_d2:
                     closest, closest_d2 = i_new, d2
                 self._rewire(i_new, cost, near, dist)
@@ -210,7 +212,8 @@ class RRTStar:
             status = Status.EXACT
         else:
             end, status = closest, Status.APPROXIMATE
-        return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution)
+        return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution,
+                            first_solution_time)
 
     def _choose_parent(self, near: np.ndarray, dist: np.ndarray, i_near: int, d_near: float,
                        x_new: np.ndarray) -> tuple[int, float]:
@@ -270,11 +273,13 @@ class RRTStar:
                     steer.parents_changed(tree, moved)
 
     def _result(self, status: Status, tree: SearchTree, end: int | None, samples: int,
-                valid: int, rejected: int, elapsed: float, first: int | None) -> PlanResult:
+                valid: int, rejected: int, elapsed: float, first: int | None,
+                first_time: float | None = None) -> PlanResult:
         c = self.checker
         stats = Stats(samples=samples, valid_moves=valid, rejected_moves=rejected,
                       collision_checks=c.checks, nodes=tree.n, time_s=elapsed,
-                      first_solution_sample=first, state_checks=c.state_checks,
+                      first_solution_sample=first, first_solution_time=first_time,
+                      state_checks=c.state_checks,
                       motion_checks=c.motion_checks)
         if end is None:
             path = np.empty((0, self.problem.dim))

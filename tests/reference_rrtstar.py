@@ -37,7 +37,7 @@ def reference_rrtstar(problem, max_samples: int, step_size: float, seed: int, go
     done = 0
     while done < max_samples:
         m = min(SAMPLE_CHUNK, max_samples - done)
-        for x_rand in draw_samples(sample_rng, m, low, high, problem.goal, goal_bias):
+        for x_rand in draw_samples(sample_rng, SAMPLE_CHUNK, low, high, problem.goal, goal_bias)[:m]:
             done += 1
             pts = np.asarray(nodes)
             i_near = int(np.argmin(np.linalg.norm(pts - x_rand, axis=1)))

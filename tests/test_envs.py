@@ -37,7 +37,7 @@ def test_splits_are_disjoint_and_seeded():
 
 
 def test_bad_split_or_seed():
-    with pytest.raises(derrt.InvalidInputError, match="unknown split 'val'"):
-        narrow_passage("val", 0)
+    with pytest.raises(derrt.InvalidInputError, match="unknown split .holdout."):
+        narrow_passage("holdout", 0)
     with pytest.raises(derrt.InvalidInputError, match="seed must be >= 0"):
         narrow_passage("train", -1)

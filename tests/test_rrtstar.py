@@ -158,3 +158,13 @@ def test_planning_is_scale_free(scale):
     assert scaled.cost / scale == pytest.approx(unit.cost, rel=0.02)
     assert_tree_consistent(problem, scaled.tree)
     assert_valid_solution(problem, scaled)
+
+
+def test_a_run_is_a_prefix_of_a_longer_run():
+    problem = random_problem(4)
+    short = derrt.plan(problem, max_samples=150, seed=9)
+    long = derrt.plan(problem, max_samples=700, seed=9)
+    n = len(short.tree)
+    np.testing.assert_array_equal(long.tree.nodes[:n], short.tree.nodes)
+    if short.solved:
+        assert long.stats.first_solution_sample == short.stats.first_solution_sample

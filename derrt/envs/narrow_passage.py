@@ -32,7 +32,7 @@ from ..problem import Problem
 from ..world import World
 from .scenario import Scenario
 
-SPLITS = {"train": 0, "test": 1}
+SPLITS = {"train": 0, "test": 1, "val": 2}
 STEP_SIZE = 6.0
 GOAL_RADIUS = 1.5
 CLEARANCE = 1.0  # start and goal keep at least this far from the wall
@@ -51,6 +51,9 @@ class PassageSpec:
 SPECS = {
     "train": PassageSpec(30.0, 30.0, (1.0, 1.5), (7.0, 26.0)),
     "test": PassageSpec(60.0, 30.0, (0.2, 0.35), (26.0, 40.0)),
+    # the test distribution on its own seed stream: for choosing DeRRT*'s settings
+    # without ever looking at the test instances
+    "val": PassageSpec(60.0, 30.0, (0.2, 0.35), (26.0, 40.0)),
 }
 
 
