@@ -1,0 +1,181 @@
+"""Table I: the long narrow passage, RRT* against DeRRT*/HMM (the GRU column comes later).
+
+Protocol (docs/benchmarks.md has the figures):
+- test instances ``narrow_passage("test", i)`` for i in 0..runs-1: 60x30 maps, channel
+  width ~U(0.2, 0.35), length ~U(26, 40), point robot, goal radius 1.5, step size 6,
+  goal bias 0.05; planner seed i. Fixed on RRT* alone before DeRRT* was evaluated.
+- the model is the shipped ``narrow_passage_hmm`` (trained on the train split only);
+  DeRRT*'s k and classic weight were chosen on the val split (``--sweep``).
+- each run plans up to ``--max-samples`` iterations; because a run is a prefix of any
+  longer run with the same seed, success at a budget b is ``first_solution_sample <= b``
+  and success at a time t is ``first_solution_time <= t``.
+
+    python benchmarks/narrow_passage.py            # 500 runs (several minutes)
+    python benchmarks/narrow_passage.py --quick    # 60 runs, about a minute
+    python benchmarks/narrow_passage.py --sweep    # k and classic-weight sweep on the val split
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import derrt
+from derrt.envs import narrow_passage
+from derrt.models import pretrained
+from derrt.steering import ModelSteer
+
+RESULTS = Path(__file__).resolve().parent / "results"
+BUDGETS = [100, 200, 400, 600, 1000, 2000]
+PAPER = {"RRT*": "3.83% (±1.68)", "DeRRT*/HMM": "24.02% (±3.74)", "DeRRT*/GRU": "47.67% (±4.38)"}
+
+
+def run_one(i: int, planner: str, max_samples: int, split: str, k: int, weight: float) -> dict:
+    sc = narrow_passage(split, i)
+    if planner == "RRT*":
+        steer = None
+    else:
+        steer = ModelSteer(pretrained("narrow_passage_hmm"), k=k, classic_weight=weight)
+    r = derrt.plan(sc.problem, steer=steer, max_samples=max_samples, seed=i, step_size=sc.step_size)
+    s = r.stats
+    return {"planner": planner, "instance": i, "split": split, "solved": int(r.solved),
+            "first_solution_sample": s.first_solution_sample or "",
+            "first_solution_time": "" if s.first_solution_time is None else round(s.first_solution_time, 5),
+            "time_s": round(s.time_s, 5), "samples": s.samples,
+            "us_per_iteration": round(s.time_s / s.samples * 1e6, 2),
+            "valid_moves": s.valid_moves, "rejected_moves": s.rejected_moves,
+            "valid_fraction": round(s.valid_move_fraction, 4), "collision_checks": s.collision_checks,
+            "nodes": s.nodes, "cost": round(r.cost, 4) if r.solved else ""}
+
+
+def success_at(rows: list[dict], budget: int) -> np.ndarray:
+    return np.array([r["first_solution_sample"] != "" and int(r["first_solution_sample"]) <= budget
+                     for r in rows], dtype=float)
+
+
+def success_by_time(rows: list[dict], t: float) -> np.ndarray:
+    return np.array([r["first_solution_time"] != "" and float(r["first_solution_time"]) <= t for r in rows],
+                    dtype=float)
+
+
+def summary(x: np.ndarray, batches: int = 5) -> str:
+    """Mean in %, ± the standard deviation over ``batches`` equal batches, and a 95% Wilson interval."""
+    n, p = len(x), float(np.mean(x))
+    sd = float(np.std([b.mean() for b in np.array_split(x, batches)], ddof=1)) \
+        if n >= 2 * batches else float("nan")
+    z = 1.96
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return f"{100 * p:.2f}% (±{100 * sd:.2f}; 95% CI {100 * (centre - half):.1f}–{100 * (centre + half):.1f})"
+
+
+def run_all(planners, runs: int, max_samples: int, split: str, k: int, weight: float, n_jobs: int) -> list[dict]:
+    from joblib import Parallel, delayed
+
+    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, max_samples, split, k, weight)
+                                   for p in planners for i in range(runs))
+
+
+def heat_map(out: Path, instance: int, runs: int, k: int, weight: float) -> None:
+    from derrt.viz import draw_world, new_figure
+
+    sc = narrow_passage("test", instance)
+    fig = new_figure(sc.problem, width=12)
+    for j, planner in enumerate(["RRT*", "DeRRT*/HMM"]):
+        ax = fig.add_subplot(1, 2, j + 1)
+        pts = []
+        for seed in range(runs):
+            steer = None if planner == "RRT*" else ModelSteer(pretrained("narrow_passage_hmm"), k=k,
+                                                               classic_weight=weight)
+            pts.append(derrt.plan(sc.problem, steer=steer, max_samples=600, seed=seed,
+                                  step_size=sc.step_size).tree.nodes)
+        pts = np.concatenate(pts)
+        (x0, x1), (y0, y1) = sc.problem.world.bounds
+        h, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[120, 60], range=[[x0, x1], [y0, y1]])
+        ax.imshow(np.log1p(h.T), origin="lower", extent=(x0, x1, y0, y1), cmap="magma", aspect="equal")
+        draw_world(ax, sc.problem)
+        ax.set_title(f"{planner}: tree density, {runs} runs x 600 samples (log scale)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
+def sweep(runs: int, n_jobs: int) -> str:
+    lines = ["| k | classic weight | val success @600 | µs/iteration |", "|---:|---:|---:|---:|"]
+    for k in (5, 10, 20):
+        for w in (0.0, 0.2, 0.5):
+            rows = run_all(["DeRRT*/HMM"], runs, 600, "val", k, w, n_jobs)
+            lines.append(f"| {k} | {w} | {summary(success_at(rows, 600))} | "
+                         f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
+            print(lines[-1], flush=True)
+    rows = run_all(["RRT*"], runs, 600, "val", 10, 0.0, n_jobs)
+    lines.append(f"| RRT* | — | {summary(success_at(rows, 600))} | "
+                 f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="60 runs")
+    ap.add_argument("--runs", type=int, default=500)
+    ap.add_argument("--k", type=int, default=10, help="DeRRT* candidates per expansion")
+    ap.add_argument("--weight", type=float, default=0.2, help="DeRRT* weight of the classic point")
+    ap.add_argument("--jobs", type=int, default=-1)
+    ap.add_argument("--sweep", action="store_true", help="sweep k and the weight on the val split")
+    args = ap.parse_args()
+    RESULTS.mkdir(exist_ok=True)
+    if args.sweep:
+        table = sweep(60 if args.quick else 200, args.jobs)
+        text = "## DeRRT*/HMM settings on the val split (600 samples)\n\n" + table
+        (RESULTS / "narrow_passage_sweep.md").write_text(text + "\n")
+        print(text)
+        return 0
+    runs = 60 if args.quick else args.runs
+    t0 = time.perf_counter()
+    rows = run_all(["RRT*", "DeRRT*/HMM"], runs, max(BUDGETS), "test", args.k, args.weight, args.jobs)
+    by = {p: [r for r in rows if r["planner"] == p] for p in ("RRT*", "DeRRT*/HMM")}
+    suffix = "_quick" if args.quick else ""
+    with open(RESULTS / f"narrow_passage{suffix}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+    cmd = "python benchmarks/narrow_passage.py" + (" --quick" if args.quick else "")
+    # equal wall-clock time: RRT* gets the median time DeRRT* needs for 600 samples
+    hmm_t600 = statistics.median(float(r["time_s"]) * 600 / int(r["samples"]) for r in by["DeRRT*/HMM"])
+    md = [f"## Table I: narrow passage, {runs} test runs at 600 samples\n",
+          f"Command: `{cmd}` (k = {args.k}, classic weight = {args.weight}); ± is the standard deviation "
+          "over 5 batches of runs.\n",
+          "| planner | success @600 samples (this run) | paper | valid-move fraction | µs/iteration (median) |",
+          "|---|---|---|---:|---:|"]
+    for p, rs in by.items():
+        vf = statistics.mean(r["valid_moves"] / max(r["valid_moves"] + r["rejected_moves"], 1) for r in rs)
+        md.append(f"| {p} | {summary(success_at(rs, 600))} | {PAPER[p]} | {vf:.3f} | "
+                  f"{statistics.median(r['us_per_iteration'] for r in rs):.0f} |")
+    md.append(f"| DeRRT*/GRU | (issue #4) | {PAPER['DeRRT*/GRU']} | | |")
+    md += ["\n### Success against the sample budget\n", "| samples | " + " | ".join(by) + " |",
+           "|---:|" + "---:|" * len(by)]
+    for b in BUDGETS:
+        md.append(f"| {b} | " + " | ".join(f"{100 * success_at(rs, b).mean():.1f}%" for rs in by.values()) + " |")
+    md += [f"\n### Equal wall-clock time ({hmm_t600 * 1e3:.1f} ms: DeRRT*'s median time for 600 samples)\n",
+           "| planner | success within that time |", "|---|---:|"]
+    for p, rs in by.items():
+        md.append(f"| {p} | {summary(success_by_time(rs, hmm_t600))} |")
+    heat = RESULTS / f"narrow_passage_heat{suffix}.png"
+    heat_map(heat, instance=0, runs=10 if args.quick else 40, k=args.k, weight=args.weight)
+    md.append(f"\nTree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")
+    md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
+    text = "\n".join(md) + "\n"
+    (RESULTS / f"narrow_passage{suffix}.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
