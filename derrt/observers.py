@@ -1,8 +1,9 @@
-"""What a sequence model sees at a point: features computed from the problem.
+"""What a sequence model sees of a step: features computed from the problem.
 
-An observer maps points (m, 2) of a problem to features (m, F), vectorised. It is
+An observer maps steps ``x_from -> points[i]`` of a problem to observations
+(m, F), vectorised over the points (``x_from`` is one point or one per step). It is
 saved with the model that was trained on it, so a loaded model sees what it learned
-from. ``feature_names`` documents the layout.
+from; ``feature_names`` documents the layout.
 """
 
 from __future__ import annotations
@@ -19,56 +20,71 @@ class Observer(Protocol):
     name: str
     feature_names: tuple[str, ...]
 
-    def features(self, problem: Problem, points: np.ndarray) -> np.ndarray:
-        """(m, 2) points -> (m, len(feature_names)) floats."""
+    def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                step_size: float) -> np.ndarray:
+        """Steps ``x_from -> points`` ((2,) or (m, 2), and (m, 2)) -> (m, len(feature_names))."""
 
     def config(self) -> dict:
         """JSON-ready constructor arguments (saved with a model)."""
 
 
 class Landmarks:
-    """The narrow passage's features, as in the paper.
+    """The narrow passage's features, as in the paper, in the passage's own frame.
 
-    For a point p, with the passage's corners as the problem's landmarks (entrance
-    lower, entrance upper, exit lower, exit upper):
+    With the passage's corners as the problem's landmarks (entrance lower, entrance
+    upper, exit lower, exit upper), the frame has its origin at the entrance's
+    midpoint, its first axis toward the exit's midpoint, and is mirrored so that the
+    point is on the positive side of the axis (the passage is symmetric). A step
+    ``x -> p`` is observed as:
 
+    - ``step_along``, ``step_toward_axis``: the step in that frame over the steering
+      range (inside the unit disc); "toward" is toward the axis from x's side;
     - ``entrance_distance``: |p - entrance midpoint| / the map's diagonal;
     - ``inside``: 1 if p lies in the passage (the corners' convex hull), else 0;
-    - ``x``, ``y``: p's coordinates scaled to [0, 1] over the map's bounds.
+    - ``along``, ``off_axis``: p's coordinates in the frame over the map's diagonal
+      (the paper's normalised coordinates, made independent of the passage's pose).
 
-    Nothing depends on the passage being horizontal or on the map's size, so the
-    features mean the same on any narrow passage given its corners.
+    So the features mean the same on any narrow passage given its corners: rotated,
+    moved, mirrored, on any map size.
     """
 
     name = "landmarks"
-    feature_names = ("entrance_distance", "inside", "x", "y")
+    feature_names = ("step_along", "step_toward_axis", "entrance_distance", "inside", "along", "off_axis")
 
     def __init__(self) -> None:
         self._problem: Problem | None = None   # the last problem seen, and what it implies
 
     def _prepare(self, problem: Problem) -> None:
         corners = _corners(problem)
-        w = problem.world
         ring = corners[[0, 2, 3, 1]]               # entrance lower -> exit lower -> exit upper -> ...
         self._entrance = corners[:2].mean(axis=0)
-        self._diagonal = w.diagonal
+        axis = corners[2:].mean(axis=0) - self._entrance
+        axis /= np.linalg.norm(axis)
+        self._frame = np.stack([axis, [-axis[1], axis[0]]], axis=1)     # columns: along, across
+        self._diagonal = problem.world.diagonal
         ab = np.roll(ring, -1, axis=0) - ring
         # edge j's side test ab_j x (p - a_j) as one product: p @ normals + offsets
         self._normals = np.stack([-ab[:, 1], ab[:, 0]])                  # (2, 4)
         self._offsets = ab[:, 1] * ring[:, 0] - ab[:, 0] * ring[:, 1]     # (4,)
-        self._low, self._extent = w.low, w.extent
         self._problem = problem
 
-    def features(self, problem: Problem, points: np.ndarray) -> np.ndarray:
+    def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                step_size: float) -> np.ndarray:
         if problem is not self._problem:
             self._prepare(problem)
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        out = np.empty((len(p), 4))
-        d = p - self._entrance
-        out[:, 0] = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) / self._diagonal
-        side = p @ self._normals + self._offsets                          # (m, 4)
-        out[:, 1] = (side.min(axis=1) >= 0) | (side.max(axis=1) <= 0)
-        out[:, 2:] = (p - self._low) / self._extent
+        x = np.asarray(x_from, dtype=float)
+        out = np.empty((len(p), 6))
+        local = (p - self._entrance) @ self._frame                        # (m, 2): along, across
+        side = np.where(((x - self._entrance) @ self._frame[:, 1]) < 0, -1.0, 1.0)   # x's side
+        step = (p - x) @ self._frame / step_size
+        out[:, 0] = step[:, 0]
+        out[:, 1] = -side * step[:, 1]
+        out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / self._diagonal
+        edge = p @ self._normals + self._offsets                          # (m, 4)
+        out[:, 3] = (edge.min(axis=1) >= 0) | (edge.max(axis=1) <= 0)
+        out[:, 4] = local[:, 0] / self._diagonal
+        out[:, 5] = np.abs(local[:, 1]) / self._diagonal
         return out
 
     def config(self) -> dict:

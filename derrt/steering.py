@@ -118,7 +118,7 @@ class ModelSteer(Steer):
         candidates[0] = mu
         if not self._ball_inside(x_near, step):
             candidates = candidates[((candidates >= self._low) & (candidates <= self._high)).all(axis=1)]
-        features = self.model.observer.features(self.problem, candidates)
+        features = self.model.observer.observe(self.problem, x_near, candidates, step)
         log_p, next_states = self.model.score(self.state(i_near), x_near, candidates, mu, features)
         self.scored += len(candidates)
         p = self.choice_probabilities(np.asarray(log_p, dtype=float), candidates, mu)
@@ -170,7 +170,7 @@ class ModelSteer(Steer):
         for j in reversed(chain):   # root side first
             p = int(tree.parents[j])
             x = tree.nodes[j]
-            features = observer.features(problem, x[None])[0]
+            features = observer.observe(problem, tree.nodes[p], x[None], self.step_size)[0]
             self.states[j] = model.advance(self.states[p], tree.nodes[p], x, features)
             self.fresh[j] = True
         self.recomputed += len(chain)

@@ -85,7 +85,7 @@ def test_cached_hmm_states_equal_states_recomputed_from_the_root(hmm, seed):
             chain.append(int(tree.parents[chain[-1]]))
         s = hmm.initial_state(sc.problem)
         for a, b in zip(chain[::-1][:-1], chain[::-1][1:]):
-            f = hmm.observer.features(sc.problem, tree.nodes[b][None])[0]
+            f = hmm.observer.observe(sc.problem, tree.nodes[a], tree.nodes[b][None], 6.0)[0]
             s = hmm.advance(s, tree.nodes[a], tree.nodes[b], f)
         np.testing.assert_allclose(steer.state(i), s, atol=1e-9)
     assert_tree_consistent(sc.problem, tree)
@@ -96,15 +96,14 @@ def test_cached_hmm_states_equal_states_recomputed_from_the_root(hmm, seed):
 def test_hmm_score_is_the_forward_increment(hmm, traces):
     problem = traces.problem(0)
     path = traces.paths[0]
-    feats = hmm.observer.features(problem, path[1:])
-    obs = np.column_stack([(path[1:] - path[:-1]) / traces.step_size, feats])
+    obs = hmm.observer.observe(problem, path[:-1], path[1:], traces.step_size)
     from derrt.models.hmm_math import forward
 
     p = hmm.params_
     full, _ = forward(p.log_pi, p.log_a, p.log_b(obs))
     s, total = hmm.initial_state(problem), 0.0
     for t in range(len(path) - 1):
-        log_p, nxt = hmm.score(s, path[t], path[t + 1][None], None, feats[t][None])
+        log_p, nxt = hmm.score(s, path[t], path[t + 1][None], None, obs[t][None])
         total += log_p[0]
         s = nxt[0]
     assert total == pytest.approx(full, rel=1e-9)
@@ -124,7 +123,7 @@ def test_save_load_round_trip_and_bad_files(hmm, tmp_path):
     again = load(path)
     problem = narrow_passage("test", 0).problem
     cands = np.array([[10.0, 10.0], [12.0, 11.0]])
-    f = again.observer.features(problem, cands)
+    f = again.observer.observe(problem, np.array([9.0, 9.0]), cands, 6.0)
     np.testing.assert_allclose(again.score(again.initial_state(problem), np.array([9.0, 9.0]), cands, None, f)[0],
                                hmm.score(hmm.initial_state(problem), np.array([9.0, 9.0]), cands, None, f)[0])
     (tmp_path / "junk.npz").write_bytes(b"junk")

@@ -45,8 +45,9 @@ def test_collect_save_load_round_trip(tmp_path):
         np.testing.assert_allclose(path[0], p.start)
         assert np.linalg.norm(path[-1] - p.goal) <= p.goal_radius + 1e-9
         assert segments_clear_exact(p, path[:-1], path[1:]).all()
-        feats = Landmarks().features(p, path)
-        assert feats.shape == (len(path), 4) and feats[:, 1].max() == 1.0   # it went through
+        feats = Landmarks().observe(p, path[:-1], path[1:], traces.step_size)
+        assert feats.shape == (len(path) - 1, 6) and feats[:, 3].max() == 1.0   # it went through
+        assert np.all(np.hypot(feats[:, 0], feats[:, 1]) <= 1 + 1e-9)           # steps within range
     traces.save(tmp_path / "t.npz")
     again = TraceSet.load(tmp_path / "t.npz")
     assert again.seeds == traces.seeds and again.env == "narrow_passage"
@@ -73,4 +74,35 @@ def test_bad_trace_files_and_arguments(tmp_path):
 def test_landmarks_observer_needs_corners():
     world = derrt.World([(0, 10), (0, 10)])
     with pytest.raises(derrt.InvalidInputError, match="four corners"):
-        Landmarks().features(derrt.Problem(world, (1, 1), (9, 9)), np.zeros((1, 2)))
+        Landmarks().observe(derrt.Problem(world, (1, 1), (9, 9)), np.zeros(2), np.zeros((1, 2)), 1.0)
+
+
+def test_landmark_observations_do_not_depend_on_the_passage_pose():
+    """Rotating, moving and mirroring a passage (and the steps) changes no observation."""
+    from shapely.affinity import affine_transform
+
+    sc = derrt.envs.narrow_passage("train", 4)
+    p = sc.problem
+    rng = np.random.default_rng(0)
+    x_from = rng.uniform(p.world.low, p.world.high, (50, 2))
+    pts = x_from + rng.normal(0, 2, (50, 2))
+    ref = Landmarks().observe(p, x_from, pts, 6.0)
+    for angle, mirror in [(np.pi / 2, 1), (2.0, 1), (0.7, -1)]:
+        c, s = np.cos(angle), np.sin(angle)
+        m = np.array([[c, -s], [s, c]]) @ np.diag([1, mirror])
+        t = np.array([100.0, 50.0])
+
+        def move(q, m=m, t=t):
+            return q @ m.T + t
+        corners = move(p.landmarks)
+        if mirror < 0:                                   # mirrored: lower and upper swap
+            corners = corners[[1, 0, 3, 2]]
+        geoms = [affine_transform(g, [*m.ravel(), *t]) for g in p.world.obstacles]
+        allc = np.concatenate([move(np.array(g.exterior.coords)) for g in p.world.obstacles])
+        lo, hi = allc.min(0) - 40, allc.max(0) + 40
+        world = derrt.World([(lo[0], hi[0]), (lo[1], hi[1])], geoms)
+        q = derrt.Problem(world, move(p.start), move(p.goal), goal_radius=1.5, landmarks=corners)
+        got = Landmarks().observe(q, move(x_from), move(pts), 6.0)
+        scale = p.world.diagonal / world.diagonal        # features over the diagonal rescale
+        np.testing.assert_allclose(got[:, [0, 1, 3]], ref[:, [0, 1, 3]], atol=1e-9)
+        np.testing.assert_allclose(got[:, [2, 4, 5]], ref[:, [2, 4, 5]] * scale, atol=1e-9)

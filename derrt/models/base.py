@@ -6,8 +6,9 @@ candidate steps from one node in a single vectorised call::
 
     log_p, next_states = model.score(state, x_from, candidates, mu, features)
 
-``log_p[i]`` is the log-likelihood of stepping to ``candidates[i]`` given the path so
-far; ``next_states[i]`` the state after that step. ``advance`` computes one step's
+``features`` is the observer's observation of each step ``x_from -> candidates[i]``
+(:mod:`derrt.observers`); ``log_p[i]`` is the log-likelihood of that step given the
+path so far and ``next_states[i]`` the state after it. ``advance`` computes one step's
 state without scoring -- the planner calls it when rewiring gives a node a new
 parent, where the original expansion's ``mu`` no longer applies, so a state may
 depend on the path's points but not on ``mu``.
@@ -39,22 +40,11 @@ class SequenceModel(Protocol):
 
     def advance(self, state: np.ndarray, x_from: np.ndarray, x_to: np.ndarray,
                 features: np.ndarray) -> np.ndarray:
-        """The state after the single step ``x_from -> x_to`` (``features`` at ``x_to``, (F,))."""
+        """The state after the single step ``x_from -> x_to`` (its observation ``features``, (F,))."""
 
     def fit(self, traces) -> SequenceModel: ...
 
     def save(self, path) -> None: ...
-
-
-def step_observations(x_from: np.ndarray, points: np.ndarray, features: np.ndarray,
-                      step_size: float) -> np.ndarray:
-    """What a model observes of steps ``x_from -> points[i]``: the step scaled by the
-    steering range (inside the unit disc) followed by the observer's features at the
-    point. (k, 2 + F)."""
-    out = np.empty((len(points), 2 + features.shape[1]))
-    out[:, :2] = (points - x_from) / step_size
-    out[:, 2:] = features
-    return out
 
 
 class NotFittedError(ValueError):

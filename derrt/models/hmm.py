@@ -1,9 +1,9 @@
 """``HMMSteering``: a hidden Markov model over the steps of good paths.
 
 Discrete hidden states (default 3) with diagonal Gaussian emissions over each step's
-observation: the step scaled by the steering range, then the observer's features at
-the step's end (:func:`derrt.models.base.step_observations`). Trained by Baum-Welch
-on traces; numerics in :mod:`derrt.models.hmm_math`.
+observation, as the observer gives it (for ``Landmarks``: the step and the point in
+the passage's frame). Trained by Baum-Welch on traces; numerics in
+:mod:`derrt.models.hmm_math`.
 
 The cached state is the log of the *predictive* distribution over the next hidden
 state, ``log P(s_{t+1} | o_1..t)``, so a candidate's score is exactly the forward
@@ -24,7 +24,7 @@ import numpy as np
 from ..exceptions import InvalidInputError
 from ..observers import Landmarks, Observer
 from . import hmm_math
-from .base import NotFittedError, step_observations
+from .base import NotFittedError
 
 
 class HMMSteering:
@@ -44,14 +44,13 @@ class HMMSteering:
     # -- the SequenceModel seam ------------------------------------------------------------
     @property
     def feature_names(self) -> tuple[str, ...]:
-        return ("step_x", "step_y", *self.observer.feature_names)
+        return tuple(self.observer.feature_names)
 
     def initial_state(self, problem) -> np.ndarray:
         return self._params().log_pi.copy()
 
     def score(self, state, x_from, candidates, mu, features):
-        obs = step_observations(x_from, candidates, features, self.step_size_)
-        joint = state[None, :] + self._log_b(obs)                   # (k, S)
+        joint = state[None, :] + self._log_b(features)              # (k, S)
         m = joint.max(axis=1, keepdims=True)                        # emissions are finite
         post = np.exp(joint - m)                                    # (k, S), unnormalised
         total = post.sum(axis=1, keepdims=True)
@@ -84,9 +83,7 @@ class HMMSteering:
         for i, path in enumerate(traces.paths):
             if len(path) < 2:
                 continue
-            problem = traces.problem(i)
-            xs.append(step_observations(path[:-1], path[1:], self.observer.features(problem, path[1:]),
-                                        traces.step_size))
+            xs.append(self.observer.observe(traces.problem(i), path[:-1], path[1:], traces.step_size))
         if not xs:
             raise InvalidInputError("the traces hold no path with at least one step")
         return np.concatenate(xs), np.array([len(x) for x in xs])
