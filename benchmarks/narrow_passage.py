@@ -5,7 +5,7 @@ Protocol (docs/benchmarks.md has the figures):
   width ~U(0.2, 0.35), length ~U(26, 40), point robot, goal radius 1.5, step size 6,
   goal bias 0.05; planner seed i. Fixed on RRT* alone before DeRRT* was evaluated.
 - the model is the shipped ``narrow_passage_hmm`` (trained on the train split only);
-  DeRRT*'s k and classic weight were chosen on the val split (``--sweep``).
+  DeRRT*'s k (80) and classic weight (0.2) were chosen on the val split (``--sweep``).
 - each run plans up to ``--max-samples`` iterations; because a run is a prefix of any
   longer run with the same seed, success at a budget b is ``first_solution_sample <= b``
   and success at a time t is ``first_solution_time <= t``.
@@ -34,6 +34,7 @@ from derrt.steering import ModelSteer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 BUDGETS = [100, 200, 400, 600, 1000, 2000]
+RRT_SAMPLES = 8000   # RRT* iterations per run: enough to outlast DeRRT*'s time for 600 samples
 PAPER = {"RRT*": "3.83% (±1.68)", "DeRRT*/HMM": "24.02% (±3.74)", "DeRRT*/GRU": "47.67% (±4.38)"}
 
 
@@ -88,6 +89,7 @@ def heat_map(out: Path, instance: int, runs: int, k: int, weight: float) -> None
 
     sc = narrow_passage("test", instance)
     fig = new_figure(sc.problem, width=12)
+    fig.set_size_inches(12, 12 / 2 * sc.problem.world.extent[1] / sc.problem.world.extent[0] + 0.8)
     for j, planner in enumerate(["RRT*", "DeRRT*/HMM"]):
         ax = fig.add_subplot(1, 2, j + 1)
         pts = []
@@ -108,7 +110,7 @@ def heat_map(out: Path, instance: int, runs: int, k: int, weight: float) -> None
 
 def sweep(runs: int, n_jobs: int) -> str:
     lines = ["| k | classic weight | val success @600 | µs/iteration |", "|---:|---:|---:|---:|"]
-    for k in (5, 10, 20):
+    for k in (5, 10, 20, 40, 80, 160):
         for w in (0.0, 0.2, 0.5):
             rows = run_all(["DeRRT*/HMM"], runs, 600, "val", k, w, n_jobs)
             lines.append(f"| {k} | {w} | {summary(success_at(rows, 600))} | "
@@ -124,7 +126,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="60 runs")
     ap.add_argument("--runs", type=int, default=500)
-    ap.add_argument("--k", type=int, default=10, help="DeRRT* candidates per expansion")
+    ap.add_argument("--k", type=int, default=80, help="DeRRT* candidates per expansion (val optimum)")
     ap.add_argument("--weight", type=float, default=0.2, help="DeRRT* weight of the classic point")
     ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--sweep", action="store_true", help="sweep k and the weight on the val split")
@@ -138,8 +140,13 @@ def main() -> int:
         return 0
     runs = 60 if args.quick else args.runs
     t0 = time.perf_counter()
-    rows = run_all(["RRT*", "DeRRT*/HMM"], runs, max(BUDGETS), "test", args.k, args.weight, args.jobs)
+    # RRT* runs longer, so that "success at DeRRT*'s wall-clock time" is not cut short
+    rows = run_all(["RRT*"], runs, RRT_SAMPLES, "test", args.k, args.weight, args.jobs) + \
+        run_all(["DeRRT*/HMM"], runs, max(BUDGETS), "test", args.k, args.weight, args.jobs)
     by = {p: [r for r in rows if r["planner"] == p] for p in ("RRT*", "DeRRT*/HMM")}
+    # valid moves and time per iteration at the table's budget: dedicated 600-sample runs
+    n600 = min(runs, 100)
+    at600 = {p: run_all([p], n600, 600, "test", args.k, args.weight, args.jobs) for p in by}
     suffix = "_quick" if args.quick else ""
     with open(RESULTS / f"narrow_passage{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -152,13 +159,14 @@ def main() -> int:
     md = [f"## Table I: narrow passage, {runs} test runs at 600 samples\n",
           f"Command: `{cmd}` (k = {args.k}, classic weight = {args.weight}); ± is the standard deviation "
           "over 5 batches of runs.\n",
-          "| planner | success @600 samples (this run) | paper | valid-move fraction | µs/iteration (median) |",
+          "| planner | success @600 samples (this run) | paper | valid-move fraction† | µs/iteration† |",
           "|---|---|---|---:|---:|"]
     for p, rs in by.items():
-        vf = statistics.mean(r["valid_moves"] / max(r["valid_moves"] + r["rejected_moves"], 1) for r in rs)
+        vf = statistics.mean(r["valid_fraction"] for r in at600[p])
         md.append(f"| {p} | {summary(success_at(rs, 600))} | {PAPER[p]} | {vf:.3f} | "
-                  f"{statistics.median(r['us_per_iteration'] for r in rs):.0f} |")
+                  f"{statistics.median(r['us_per_iteration'] for r in at600[p]):.0f} |")
     md.append(f"| DeRRT*/GRU | (issue #4) | {PAPER['DeRRT*/GRU']} | | |")
+    md.append(f"\n† mean / median over runs of exactly 600 samples on the first {n600} test instances.")
     md += ["\n### Success against the sample budget\n", "| samples | " + " | ".join(by) + " |",
            "|---:|" + "---:|" * len(by)]
     for b in BUDGETS:
@@ -167,6 +175,9 @@ def main() -> int:
            "| planner | success within that time |", "|---|---:|"]
     for p, rs in by.items():
         md.append(f"| {p} | {summary(success_by_time(rs, hmm_t600))} |")
+    short = sum(1 for r in by["RRT*"] if not r["solved"] and float(r["time_s"]) < hmm_t600)
+    md.append(f"\n({short} of {runs} unsolved RRT* runs stopped before that time, at {RRT_SAMPLES} samples; "
+              "they count as failures.)")
     heat = RESULTS / f"narrow_passage_heat{suffix}.png"
     heat_map(heat, instance=0, runs=10 if args.quick else 40, k=args.k, weight=args.weight)
     md.append(f"\nTree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")

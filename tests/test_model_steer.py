@@ -156,3 +156,31 @@ def test_unfitted_model_and_bad_model_arguments():
         derrt.plan(problem, model=object(), max_samples=10)
     with pytest.raises(derrt.InvalidInputError, match="classic_weight must be in"):
         ModelSteer(HMMSteering(), classic_weight=2.0)
+
+
+def test_the_shipped_model_loads_plans_and_sees_any_passage_pose_alike():
+    from shapely.affinity import affine_transform
+
+    from derrt.models import pretrained
+
+    assert "narrow_passage_hmm" in pretrained()
+    model = pretrained("narrow_passage_hmm")
+    sc = narrow_passage("test", 7)
+    result = derrt.plan(sc.problem, model=model, max_samples=300, seed=1, step_size=6.0)
+    assert_tree_consistent(sc.problem, result.tree)
+    # the same passage turned by 90 degrees and moved: identical scores for the turned steps
+    p = sc.problem
+    m, t = np.array([[0.0, -1.0], [1.0, 0.0]]), np.array([40.0, 0.0])
+    world = derrt.World([(10, 40), (0, 60)], [affine_transform(g, [*m.ravel(), *t]) for g in p.world.obstacles])
+    turned = derrt.Problem(world, p.start @ m.T + t, p.goal @ m.T + t, goal_radius=1.5,
+                           landmarks=p.landmarks @ m.T + t)
+    rng = np.random.default_rng(0)
+    x = p.start
+    cands = x + rng.uniform(-6, 6, (20, 2))
+    obs = model.observer.observe(p, x, cands, 6.0)
+    obs_t = model.observer.observe(turned, x @ m.T + t, cands @ m.T + t, 6.0)
+    state = model.initial_state(p)
+    np.testing.assert_allclose(model.score(state, x, cands, None, obs)[0],
+                               model.score(state, x, cands, None, obs_t)[0], rtol=1e-9)
+    with pytest.raises(derrt.InvalidInputError, match="no pretrained model 'nope'"):
+        pretrained("nope")
