@@ -96,7 +96,8 @@ class ModelSteer(Steer):
         self.states[0] = root
         self.fresh = np.zeros(len(tree.costs), dtype=bool)   # states[i] is up to date
         self.fresh[0] = True
-        self.recomputed = 0  # states recomputed after a parent change
+        self.recomputed = 0  # states recomputed after a parent change (lazily)
+        self.invalidated = 0  # states an eager update would have recomputed
         self._pending: tuple[int, np.ndarray, np.ndarray] | None = None
         self.scored = 0  # candidates scored (one model call per expansion)
         self._low, self._high = problem.world.low, problem.world.high
@@ -153,9 +154,11 @@ class ModelSteer(Steer):
             self.fresh[i] = True
         else:
             self.fresh[i] = False
+            self.invalidated += 1
 
     def parents_changed(self, tree: SearchTree, nodes: list[int]) -> None:
         self.fresh[nodes] = False
+        self.invalidated += len(nodes)
 
     def state(self, i: int) -> np.ndarray:
         """Node ``i``'s model state, recomputing stale ones from the nearest fresh ancestor."""
