@@ -126,7 +126,8 @@ class ModelSteer(Steer):
         if self.argmax:
             i = int(p.argmax())
         else:
-            i = min(int(np.searchsorted(np.cumsum(p), rng.random() * p.sum())), len(p) - 1)
+            # the first index whose cumulative probability exceeds u: never a p = 0 candidate
+            i = min(int(np.searchsorted(np.cumsum(p), rng.random() * p.sum(), side="right")), len(p) - 1)
         self._pending = (i_near, candidates[i], next_states[i])
         return candidates[i].copy()
 
