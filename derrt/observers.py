@@ -63,9 +63,9 @@ class Landmarks:
         self._frame = np.stack([axis, [-axis[1], axis[0]]], axis=1)     # columns: along, across
         self._diagonal = problem.world.diagonal
         ab = np.roll(ring, -1, axis=0) - ring
-        # edge j's side test ab_j x (p - a_j) as one product: p @ normals + offsets
-        self._normals = np.stack([-ab[:, 1], ab[:, 0]])                  # (2, 4)
-        self._offsets = ab[:, 1] * ring[:, 0] - ab[:, 0] * ring[:, 1]     # (4,)
+        # edge j's side test ab_j x (p - a_j) as one product: normals @ p.T + offsets
+        self._normals = np.stack([-ab[:, 1], ab[:, 0]], axis=1)                    # (4, 2)
+        self._offsets = (ab[:, 1] * ring[:, 0] - ab[:, 0] * ring[:, 1])[:, None]    # (4, 1)
         self._problem = problem
 
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
@@ -76,13 +76,14 @@ class Landmarks:
         x = np.asarray(x_from, dtype=float)
         out = np.empty((len(p), 6))
         local = (p - self._entrance) @ self._frame                        # (m, 2): along, across
-        side = np.where(((x - self._entrance) @ self._frame[:, 1]) < 0, -1.0, 1.0)   # x's side
+        across = (x - self._entrance) @ self._frame[:, 1]                 # x's side of the axis
+        side = (-1.0 if across < 0 else 1.0) if x.ndim == 1 else np.where(across < 0, -1.0, 1.0)
         step = (p - x) @ self._frame / step_size
         out[:, 0] = step[:, 0]
         out[:, 1] = -side * step[:, 1]
         out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / self._diagonal
-        edge = p @ self._normals + self._offsets                          # (m, 4)
-        out[:, 3] = (edge.min(axis=1) >= 0) | (edge.max(axis=1) <= 0)
+        edge = self._normals @ p.T + self._offsets                        # (4, m)
+        out[:, 3] = (edge.min(axis=0) >= 0) | (edge.max(axis=0) <= 0)
         out[:, 4] = local[:, 0] / self._diagonal
         out[:, 5] = np.abs(local[:, 1]) / self._diagonal
         return out

@@ -127,7 +127,7 @@ class ModelSteer(Steer):
             i = int(p.argmax())
         else:
             # the first index whose cumulative probability exceeds u: never a p = 0 candidate
-            i = min(int(np.searchsorted(np.cumsum(p), rng.random() * p.sum(), side="right")), len(p) - 1)
+            i = min(int(np.cumsum(p).searchsorted(rng.random(), side="right")), len(p) - 1)
         self._pending = (i_near, candidates[i], next_states[i])
         return candidates[i].copy()
 
@@ -136,7 +136,7 @@ class ModelSteer(Steer):
         return lo[0] <= x[0] - r and x[0] + r <= hi[0] and lo[1] <= x[1] - r and x[1] + r <= hi[1]
 
     def choice_probabilities(self, log_p: np.ndarray, candidates: np.ndarray, mu: np.ndarray) -> np.ndarray:
-        """The mixture ``w q_classic + (1 - w) q_model`` over the candidates."""
+        """The mixture ``w q_classic + (1 - w) q_model`` over the candidates (sums to 1)."""
         d = candidates - mu
         classic = -(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) * self._classic_scale
         return self.classic_weight * _softmax(classic) + (1.0 - self.classic_weight) * _softmax(log_p)

@@ -55,9 +55,9 @@ class HMMSteering:
         post = np.exp(joint - m)                                    # (k, S), unnormalised
         total = post.sum(axis=1, keepdims=True)
         log_p = (np.log(total) + m)[:, 0]                           # (k,)
-        # next state: log of (posterior @ A), the predictive distribution
-        with np.errstate(divide="ignore"):                          # a state A never enters
-            return log_p, np.log((post / total) @ self._transition)
+        # next state: log of (posterior @ A), the predictive distribution; a state the
+        # chain can no longer enter gets log(1e-300) ~ -690 rather than -inf
+        return log_p, np.log(np.maximum((post / total) @ self._transition, 1e-300))
 
     def advance(self, state, x_from, x_to, features):
         return self.score(state, x_from, x_to[None], None, features[None])[1][0]
