@@ -47,7 +47,7 @@ def run_one(i: int, planner: str, max_samples: int, split: str, k: int, weight: 
     r = derrt.plan(sc.problem, steer=steer, max_samples=max_samples, seed=i, step_size=sc.step_size)
     s = r.stats
     return {"planner": planner, "instance": i, "split": split, "solved": int(r.solved),
-            "first_solution_sample": s.first_solution_sample or "",
+            "first_solution_sample": "" if s.first_solution_sample is None else s.first_solution_sample,
             "first_solution_time": "" if s.first_solution_time is None else round(s.first_solution_time, 5),
             "time_s": round(s.time_s, 5), "samples": s.samples,
             "us_per_iteration": round(s.time_s / s.samples * 1e6, 2),
@@ -154,8 +154,8 @@ def main() -> int:
         w.writerows(rows)
 
     cmd = "python benchmarks/narrow_passage.py" + (" --quick" if args.quick else "")
-    # equal wall-clock time: RRT* gets the median time DeRRT* needs for 600 samples
-    hmm_t600 = statistics.median(float(r["time_s"]) * 600 / int(r["samples"]) for r in by["DeRRT*/HMM"])
+    # equal wall-clock time: RRT* gets the median time DeRRT* takes for 600 samples
+    hmm_t600 = statistics.median(float(r["time_s"]) for r in at600["DeRRT*/HMM"])
     md = [f"## Table I: narrow passage, {runs} test runs at 600 samples\n",
           f"Command: `{cmd}` (k = {args.k}, classic weight = {args.weight}); ± is the standard deviation "
           "over 5 batches of runs.\n",
@@ -171,7 +171,8 @@ def main() -> int:
            "|---:|" + "---:|" * len(by)]
     for b in BUDGETS:
         md.append(f"| {b} | " + " | ".join(f"{100 * success_at(rs, b).mean():.1f}%" for rs in by.values()) + " |")
-    md += [f"\n### Equal wall-clock time ({hmm_t600 * 1e3:.1f} ms: DeRRT*'s median time for 600 samples)\n",
+    md += [f"\n### Equal wall-clock time ({hmm_t600 * 1e3:.1f} ms: DeRRT*'s median time over its "
+           f"600-sample runs)\n",
            "| planner | success within that time |", "|---|---:|"]
     for p, rs in by.items():
         md.append(f"| {p} | {summary(success_by_time(rs, hmm_t600))} |")

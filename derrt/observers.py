@@ -39,17 +39,19 @@ class Landmarks:
 
     - ``step_along``, ``step_toward_axis``: the step in that frame over the steering
       range (inside the unit disc); "toward" is toward the axis from x's side;
-    - ``entrance_distance``: |p - entrance midpoint| / the map's diagonal;
+    - ``entrance_distance_steps``: |p - entrance midpoint|, in steering ranges;
     - ``inside``: 1 if p lies in the passage (the corners' convex hull), else 0;
-    - ``along``, ``off_axis``: p's coordinates in the frame over the map's diagonal
-      (the paper's normalised coordinates, made independent of the passage's pose).
+    - ``along_steps``, ``off_axis_steps``: p's coordinates in the frame, in steering ranges (the
+      paper's normalised coordinates, made independent of the passage's pose).
 
-    So the features mean the same on any narrow passage given its corners: rotated,
-    moved, mirrored, on any map size.
+    Lengths are measured in steering ranges (the step a planner takes), not in map
+    sizes, so the features mean the same on any narrow passage given its corners:
+    rotated, moved, mirrored, on any map.
     """
 
     name = "landmarks"
-    feature_names = ("step_along", "step_toward_axis", "entrance_distance", "inside", "along", "off_axis")
+    feature_names = ("step_along", "step_toward_axis", "entrance_distance_steps", "inside", "along_steps",
+                     "off_axis_steps")
 
     def __init__(self) -> None:
         self._problem: Problem | None = None   # the last problem seen, and what it implies
@@ -61,7 +63,6 @@ class Landmarks:
         axis = corners[2:].mean(axis=0) - self._entrance
         axis /= np.linalg.norm(axis)
         self._frame = np.stack([axis, [-axis[1], axis[0]]], axis=1)     # columns: along, across
-        self._diagonal = problem.world.diagonal
         ab = np.roll(ring, -1, axis=0) - ring
         # edge j's side test ab_j x (p - a_j) as one product: normals @ p.T + offsets
         self._normals = np.stack([-ab[:, 1], ab[:, 0]], axis=1)                    # (4, 2)
@@ -81,11 +82,11 @@ class Landmarks:
         step = (p - x) @ self._frame / step_size
         out[:, 0] = step[:, 0]
         out[:, 1] = -side * step[:, 1]
-        out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / self._diagonal
+        out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / step_size
         edge = self._normals @ p.T + self._offsets                        # (4, m)
         out[:, 3] = (edge.min(axis=0) >= 0) | (edge.max(axis=0) <= 0)
-        out[:, 4] = local[:, 0] / self._diagonal
-        out[:, 5] = np.abs(local[:, 1]) / self._diagonal
+        out[:, 4] = local[:, 0] / step_size
+        out[:, 5] = np.abs(local[:, 1]) / step_size
         return out
 
     def config(self) -> dict:
@@ -98,6 +99,13 @@ def _corners(problem: Problem) -> np.ndarray:
         raise InvalidInputError(
             "the Landmarks observer needs the passage's four corners as problem landmarks "
             f"(entrance lower, entrance upper, exit lower, exit upper); got {None if lm is None else lm.shape}")
+    ring = lm[[0, 2, 3, 1]]
+    ab = np.roll(ring, -1, axis=0) - ring
+    turn = ab[:, 0] * np.roll(ab, -1, axis=0)[:, 1] - ab[:, 1] * np.roll(ab, -1, axis=0)[:, 0]
+    if np.linalg.norm(lm[2:].mean(0) - lm[:2].mean(0)) == 0 or not ((turn > 0).all() or (turn < 0).all()):
+        raise InvalidInputError(
+            "the passage's corners must form a convex quadrilateral in the order entrance lower, "
+            f"entrance upper, exit lower, exit upper; got {lm.tolist()}")
     return lm
 
 

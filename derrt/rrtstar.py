@@ -85,9 +85,10 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
     ``max_samples`` counts iterations (one ``x_rand`` each). ``step_size`` defaults
-    to 0.2x the world's diagonal. ``collision`` picks the backend ("auto",
-    "vector" or "fcl", see :mod:`derrt.collision`); ``steer`` replaces the
-    steering object outright. Deterministic for a given ``seed``.
+    to the model's training step with a model, else 0.2x the world's diagonal.
+    ``collision`` picks the backend ("auto", "vector" or "fcl", see
+    :mod:`derrt.collision`); ``steer`` replaces the steering object outright.
+    Deterministic for a given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
@@ -100,7 +101,11 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     elif not isinstance(steer, Steer):
         raise InvalidTypeError(f"steer must be a derrt.Steer, got {type(steer).__name__}")
     checker = make_checker(problem.world, problem.robot_radius, collision)
-    step = config.step_size if config.step_size is not None else STEP_FRACTION * problem.world.diagonal
+    step = config.step_size
+    if step is None and model is not None:   # a model steers in the steps it was trained on
+        step = getattr(model, "step_size_", None)
+    if step is None:
+        step = STEP_FRACTION * problem.world.diagonal
     return RRTStar(problem, checker, steer, step, config).solve()
 
 

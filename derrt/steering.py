@@ -127,7 +127,8 @@ class ModelSteer(Steer):
             i = int(p.argmax())
         else:
             # the first index whose cumulative probability exceeds u: never a p = 0 candidate
-            i = min(int(np.cumsum(p).searchsorted(rng.random(), side="right")), len(p) - 1)
+            cs = np.cumsum(p)
+            i = min(int(cs.searchsorted(rng.random() * cs[-1], side="right")), len(p) - 1)
         self._pending = (i_near, candidates[i], next_states[i])
         return candidates[i].copy()
 
@@ -187,6 +188,9 @@ def _softmax(z: np.ndarray) -> np.ndarray:
     if not np.isfinite(m):
         z = np.where(np.isnan(z), -np.inf, z)
         m = z.max()
+        if m == np.inf:                     # certain candidates share all the mass
+            e = (z == np.inf).astype(float)
+            return e / e.sum()
         if not np.isfinite(m):
             return np.full(len(z), 1.0 / len(z))
     e = np.exp(z - m)

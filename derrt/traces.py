@@ -16,6 +16,7 @@ inside a ``dask.distributed.Client`` (or ``backend="ray"`` after
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -69,7 +70,7 @@ class TraceSet:
                 lengths = f["lengths"]
                 paths = np.split(f["points"], np.cumsum(lengths)[:-1])
                 return cls(str(f["env"]), str(f["split"]), paths, f["seeds"].tolist(), float(f["step_size"]))
-        except (OSError, KeyError, ValueError) as exc:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             if isinstance(exc, InvalidInputError):
                 raise
             raise InvalidInputError(f"{path} is not a derrt trace file: {exc}") from exc

@@ -184,3 +184,53 @@ def test_the_shipped_model_loads_plans_and_sees_any_passage_pose_alike():
                                model.score(state, x, cands, None, obs_t)[0], rtol=1e-9)
     with pytest.raises(derrt.InvalidInputError, match="no pretrained model 'nope'"):
         pretrained("nope")
+
+
+def test_malformed_model_contents_are_clear_errors(hmm, tmp_path):
+    path = tmp_path / "m.npz"
+    hmm.save(path)
+    raw = path.read_bytes()
+    (tmp_path / "cut.npz").write_bytes(raw[: len(raw) // 2])
+    (tmp_path / "empty.npz").write_bytes(b"")
+    for name in ("cut.npz", "empty.npz"):
+        with pytest.raises(derrt.InvalidInputError, match="not a readable derrt model file"):
+            load(tmp_path / name)
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    header = arrays.pop("derrt_header")
+    bad_cases = [
+        ({"derrt_header": np.array(json.dumps([1, 2]))}, "header is malformed"),
+        ({"means": np.full_like(arrays["means"], np.nan)}, "finite with positive variances"),
+        ({"variances": -arrays["variances"]}, "finite with positive variances"),
+        ({"log_a": arrays["log_a"] + 1.0}, "log_a is not a"),
+        ({"means": arrays["means"].astype(str)}, "not numeric"),
+        ({"means": arrays["means"][0]}, "inconsistent HMM parameter shapes"),
+    ]
+    for change, match in bad_cases:
+        with open(tmp_path / "bad.npz", "wb") as fh:
+            np.savez(fh, **({"derrt_header": header} | arrays | change))
+        with pytest.raises(derrt.InvalidInputError, match=match):
+            load(tmp_path / "bad.npz")
+
+
+def test_degenerate_landmarks_are_rejected():
+    world = derrt.World([(0, 10), (0, 10)])
+    for corners in ([(5, 5)] * 4, [(2, 4), (2, 6), (8, 6), (8, 4)]):   # a point; a crossed order
+        p = derrt.Problem(world, (1, 1), (9, 9), landmarks=corners)
+        with pytest.raises(derrt.InvalidInputError, match="convex quadrilateral"):
+            Landmarks().observe(p, np.zeros(2), np.ones((1, 2)), 1.0)
+
+
+def test_a_model_plans_with_its_training_step_by_default(hmm):
+    sc = narrow_passage("test", 2)
+    a = derrt.plan(sc.problem, model=hmm, max_samples=200, seed=0)
+    b = derrt.plan(sc.problem, model=hmm, max_samples=200, seed=0, step_size=hmm.step_size_)
+    np.testing.assert_array_equal(a.tree.nodes, b.tree.nodes)
+
+
+def test_softmax_edge_cases():
+    from derrt.steering import _softmax
+
+    np.testing.assert_allclose(_softmax(np.array([0.0, np.inf, -1.0])), [0, 1, 0])
+    np.testing.assert_allclose(_softmax(np.array([-np.inf, np.nan])), [0.5, 0.5])
+    np.testing.assert_allclose(_softmax(np.array([0.0, np.log(3.0)])), [0.25, 0.75])

@@ -12,7 +12,9 @@ recursion's increment::
     log P(o_1..t, o) - log P(o_1..t) = logsumexp_j( state_j + log b_j(o) )
 
 and its next state is ``forward_step(state + log b(o) - score)``. At the root the
-state is ``log pi``.
+state is ``log pi``. Predictive probabilities are floored at 1e-300 (so a state the
+chain can no longer enter is ~ -690, not -inf); the score is exact while no state's
+log-emission lead exceeds ~690, far beyond what planning meets.
 """
 
 from __future__ import annotations
@@ -126,11 +128,24 @@ class HMMSteering:
     @classmethod
     def from_saved(cls, observer: Observer, hyper: dict, arrays: dict) -> HMMSteering:
         model = cls(int(hyper["n_states"]), observer, variance_floor=float(hyper["variance_floor"]))
-        params = hmm_math.HMMParams(arrays["log_pi"], arrays["log_a"], arrays["means"], arrays["variances"])
-        s, f = params.means.shape
-        if s != model.n_states or params.log_a.shape != (s, s) or params.variances.shape != (s, f) \
-                or params.log_pi.shape != (s,):
-            raise InvalidInputError(f"inconsistent HMM parameter shapes in the file (states {s})")
+        a = {}
+        for name in ("log_pi", "log_a", "means", "variances"):
+            v = np.asarray(arrays[name])
+            if v.dtype.kind not in "fi":
+                raise InvalidInputError(f"HMM parameter {name!r} is not numeric ({v.dtype})")
+            a[name] = v.astype(float)
+        s = model.n_states
+        if a["means"].ndim != 2 or a["means"].shape[0] != s or a["log_a"].shape != (s, s) \
+                or a["variances"].shape != a["means"].shape or a["log_pi"].shape != (s,):
+            raise InvalidInputError(f"inconsistent HMM parameter shapes in the file ({s} states)")
+        if not (np.isfinite(a["means"]).all() and np.isfinite(a["variances"]).all()
+                and (a["variances"] > 0).all()):
+            raise InvalidInputError("HMM emissions must be finite with positive variances")
+        for name, rows in (("log_pi", a["log_pi"][None]), ("log_a", a["log_a"])):
+            if np.isnan(rows).any() or not np.allclose(hmm_math.logsumexp(rows, axis=1), 0.0, atol=1e-6):
+                raise InvalidInputError(f"HMM {name} is not a (log) probability distribution per row")
+        params = hmm_math.HMMParams(a["log_pi"], a["log_a"], a["means"], a["variances"])
+        f = params.means.shape[1]
         if f != len(model.feature_names):
             raise InvalidInputError(
                 f"the model's emissions have {f} features but its observer {observer.name!r} "

@@ -9,6 +9,7 @@ that is corrupt, foreign, from another format version or inconsistent.
 from __future__ import annotations
 
 import json
+import zipfile
 from importlib import resources
 from pathlib import Path
 
@@ -40,10 +41,13 @@ def load(path: str | Path):
                 raise InvalidInputError(f"{path} is not a derrt model file (no header)")
             header = json.loads(str(f[_HEADER]))
             arrays = {k: f[k] for k in f.files if k != _HEADER}
-    except (OSError, ValueError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         if isinstance(exc, InvalidInputError):
             raise
         raise InvalidInputError(f"{path} is not a readable derrt model file: {exc}") from exc
+    if not isinstance(header, dict) or not isinstance(header.get("hyper"), dict) \
+            or not isinstance(header.get("observer_config"), dict):
+        raise InvalidInputError(f"{path}: the model header is malformed")
     if header.get("format") != MODEL_FORMAT:
         raise InvalidInputError(f"{path}: model format {header.get('format')!r}, this derrt reads {MODEL_FORMAT}")
     kind = header.get("kind")
@@ -54,6 +58,10 @@ def load(path: str | Path):
         model = kinds[kind].from_saved(observer, header["hyper"], arrays)
     except KeyError as exc:
         raise InvalidInputError(f"{path}: the model file lacks {exc}") from None
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
+        raise InvalidInputError(f"{path}: malformed model contents: {exc}") from None
     if list(model.feature_names) != header.get("features"):
         raise InvalidInputError(f"{path}: feature layout {header.get('features')!r} does not match "
                                 f"the observer's {list(model.feature_names)!r}")
