@@ -39,19 +39,21 @@ class Landmarks:
 
     - ``step_along``, ``step_toward_axis``: the step in that frame over the steering
       range (inside the unit disc); "toward" is toward the axis from x's side;
-    - ``entrance_distance_steps``: |p - entrance midpoint|, in steering ranges;
+    - ``entrance_distance``: |p - entrance midpoint| / the map's diagonal;
     - ``inside``: 1 if p lies in the passage (the corners' convex hull), else 0;
-    - ``along_steps``, ``off_axis_steps``: p's coordinates in the frame, in steering ranges (the
-      paper's normalised coordinates, made independent of the passage's pose).
+    - ``along``, ``off_axis``: p's coordinates in the frame over the map's diagonal
+      (the paper's normalised coordinates, made independent of the passage's pose).
 
-    Lengths are measured in steering ranges (the step a planner takes), not in map
-    sizes, so the features mean the same on any narrow passage given its corners:
-    rotated, moved, mirrored, on any map.
+    The features do not change when a passage and its map are rotated, moved or
+    mirrored. They do depend on the map's size: positions are relative to the map's
+    diagonal, as the paper normalises coordinates by the map. (Measuring them in
+    steering ranges instead, which would make them size-free, was tried and did much
+    worse on the val split -- the test passages are longer than any training one, and
+    only relative to the map do the two line up; docs/benchmarks.md.)
     """
 
     name = "landmarks"
-    feature_names = ("step_along", "step_toward_axis", "entrance_distance_steps", "inside", "along_steps",
-                     "off_axis_steps")
+    feature_names = ("step_along", "step_toward_axis", "entrance_distance", "inside", "along", "off_axis")
 
     def __init__(self) -> None:
         self._problem: Problem | None = None   # the last problem seen, and what it implies
@@ -67,6 +69,7 @@ class Landmarks:
         # edge j's side test ab_j x (p - a_j) as one product: normals @ p.T + offsets
         self._normals = np.stack([-ab[:, 1], ab[:, 0]], axis=1)                    # (4, 2)
         self._offsets = (ab[:, 1] * ring[:, 0] - ab[:, 0] * ring[:, 1])[:, None]    # (4, 1)
+        self._diagonal = problem.world.diagonal
         self._problem = problem
 
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
@@ -82,11 +85,11 @@ class Landmarks:
         step = (p - x) @ self._frame / step_size
         out[:, 0] = step[:, 0]
         out[:, 1] = -side * step[:, 1]
-        out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / step_size
+        out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / self._diagonal
         edge = self._normals @ p.T + self._offsets                        # (4, m)
         out[:, 3] = (edge.min(axis=0) >= 0) | (edge.max(axis=0) <= 0)
-        out[:, 4] = local[:, 0] / step_size
-        out[:, 5] = np.abs(local[:, 1]) / step_size
+        out[:, 4] = local[:, 0] / self._diagonal
+        out[:, 5] = np.abs(local[:, 1]) / self._diagonal
         return out
 
     def config(self) -> dict:

@@ -78,7 +78,8 @@ def test_landmarks_observer_needs_corners():
 
 
 def test_landmark_observations_do_not_depend_on_the_passage_pose():
-    """Rotating, moving and mirroring a passage (and the steps), on a different map, changes no observation."""
+    """Rotating, moving and mirroring a passage and its steps changes no observation
+    (positions scale with the map's diagonal)."""
     from shapely.affinity import affine_transform
 
     sc = derrt.envs.narrow_passage("train", 4)
@@ -103,4 +104,6 @@ def test_landmark_observations_do_not_depend_on_the_passage_pose():
         world = derrt.World([(lo[0], hi[0]), (lo[1], hi[1])], geoms)
         q = derrt.Problem(world, move(p.start), move(p.goal), goal_radius=1.5, landmarks=corners)
         got = Landmarks().observe(q, move(x_from), move(pts), 6.0)
-        np.testing.assert_allclose(got, ref, atol=1e-9)   # lengths are in steps: no map scale
+        scale = p.world.diagonal / world.diagonal        # positions are over the map's diagonal
+        np.testing.assert_allclose(got[:, [0, 1, 3]], ref[:, [0, 1, 3]], atol=1e-9)
+        np.testing.assert_allclose(got[:, [2, 4, 5]], ref[:, [2, 4, 5]] * scale, atol=1e-9)
