@@ -67,16 +67,18 @@ class HMMSteering:
     def _log_b(self, obs: np.ndarray) -> np.ndarray:
         """Emission log-densities (k, S) as two small matrix products (the Gaussian's
         quadratic expanded), which is what makes scoring k candidates cheap."""
-        try:
-            quad, lin, const = self._emission_terms
-        except AttributeError:
-            p = self._params()
-            inv = 1.0 / p.variances                                            # (S, F)
-            quad, lin = (-0.5 * inv).T, (p.means * inv).T                      # (F, S)
-            const = -0.5 * ((p.means ** 2 * inv).sum(1) + np.log(p.variances).sum(1)
-                            + p.means.shape[1] * hmm_math.LOG_2PI)
-            self._emission_terms = (quad, lin, const)
+        self._params()
+        quad, lin, const = self._emission_terms
         return (obs * obs) @ quad + obs @ lin + const
+
+    def _set_params(self, params: hmm_math.HMMParams) -> None:
+        """Store fitted parameters and the terms scoring derives from them."""
+        self.params_ = params
+        inv = 1.0 / params.variances                                           # (S, F)
+        const = -0.5 * ((params.means ** 2 * inv).sum(1) + np.log(params.variances).sum(1)
+                        + params.means.shape[1] * hmm_math.LOG_2PI)
+        self._emission_terms = ((-0.5 * inv).T, (params.means * inv).T, const)  # (F, S), (F, S), (S,)
+        self._transition = np.exp(params.log_a)
 
     # -- training --------------------------------------------------------------------------
     def observations(self, traces) -> tuple[np.ndarray, np.ndarray]:
@@ -93,21 +95,12 @@ class HMMSteering:
     def fit(self, traces) -> HMMSteering:
         x, lengths = self.observations(traces)
         rng = np.random.default_rng(self.seed)
-        self.__dict__.pop("_emission_terms", None)
-        self.__dict__.pop("_transition_matrix", None)
-        self.params_, self.monitor_ = hmm_math.fit_hmm(
+        params, self.monitor_ = hmm_math.fit_hmm(
             x, lengths, self.n_states, rng, n_iter=self.n_iter, tol=self.tol,
             variance_floor=self.variance_floor)
+        self._set_params(params)
         self.step_size_ = float(traces.step_size)
         return self
-
-    @property
-    def _transition(self) -> np.ndarray:
-        try:
-            return self._transition_matrix
-        except AttributeError:
-            self._transition_matrix = np.exp(self._params().log_a)
-            return self._transition_matrix
 
     def _params(self) -> hmm_math.HMMParams:
         try:
@@ -150,6 +143,6 @@ class HMMSteering:
             raise InvalidInputError(
                 f"the model's emissions have {f} features but its observer {observer.name!r} "
                 f"gives {len(model.feature_names)} ({', '.join(model.feature_names)})")
-        model.params_ = params
+        model._set_params(params)
         model.step_size_ = float(hyper["step_size"])
         return model
