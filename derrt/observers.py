@@ -4,6 +4,11 @@ An observer maps steps ``x_from -> points[i]`` of a problem to observations
 (m, F), vectorised over the points (``x_from`` is one point or one per step). It is
 saved with the model that was trained on it, so a loaded model sees what it learned
 from; ``feature_names`` documents the layout.
+
+The first two features of every observer are the step itself, in the observer's
+frame and over the steering range (inside the unit disc); ``steps`` computes just
+those two, cheaply, for models whose likelihood is a density over the step alone
+(:class:`derrt.models.GRUSteering`).
 """
 
 from __future__ import annotations
@@ -23,6 +28,9 @@ class Observer(Protocol):
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
                 step_size: float) -> np.ndarray:
         """Steps ``x_from -> points`` ((2,) or (m, 2), and (m, 2)) -> (m, len(feature_names))."""
+
+    def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
+        """The first two features only: (m, 2)."""
 
     def config(self) -> dict:
         """JSON-ready constructor arguments (saved with a model)."""
@@ -44,6 +52,15 @@ class Landmarks:
     - ``along``, ``off_axis``: p's coordinates in the frame over the map's diagonal
       (the paper's normalised coordinates, made independent of the passage's pose).
 
+    With ``offsets=True`` four more features give the way from p to the entrance's
+    and the exit's midpoints in the frame, in steering ranges, squashed to the unit
+    disc when farther than one range (``to_entrance_along``,
+    ``to_entrance_toward_axis``, ``to_exit_along``, ``to_exit_toward_axis``). A model that *proposes* the next step
+    (:class:`~derrt.models.GRUSteering`) needs them: to aim a step into a channel a
+    fraction of a range wide it must know the entrance's offset in the units of the
+    step, which positions over the map's diagonal do not give on a map of another
+    size. (The HMM scores where each candidate lands and does not.)
+
     The features do not change when a passage and its map are rotated, moved or
     mirrored. They do depend on the map's size: positions are relative to the map's
     diagonal, as the paper normalises coordinates by the map. (Measuring them in
@@ -53,9 +70,14 @@ class Landmarks:
     """
 
     name = "landmarks"
-    feature_names = ("step_along", "step_toward_axis", "entrance_distance", "inside", "along", "off_axis")
+    OFFSET_FEATURES = ("to_entrance_along", "to_entrance_toward_axis", "to_exit_along", "to_exit_toward_axis")
 
-    def __init__(self) -> None:
+    def __init__(self, offsets: bool = False) -> None:
+        if not isinstance(offsets, bool):
+            raise InvalidInputError(f"offsets must be True or False, got {offsets!r}")
+        self.offsets = offsets
+        self.feature_names = ("step_along", "step_toward_axis", "entrance_distance", "inside", "along",
+                              "off_axis") + (self.OFFSET_FEATURES if offsets else ())
         self._problem: Problem | None = None   # the last problem seen, and what it implies
 
     def _prepare(self, problem: Problem) -> None:
@@ -63,7 +85,8 @@ class Landmarks:
         ring = corners[[0, 2, 3, 1]]               # entrance lower -> exit lower -> exit upper -> ...
         self._entrance = corners[:2].mean(axis=0)
         axis = corners[2:].mean(axis=0) - self._entrance
-        axis /= np.linalg.norm(axis)
+        self._length = float(np.linalg.norm(axis))
+        axis /= self._length
         self._frame = np.stack([axis, [-axis[1], axis[0]]], axis=1)     # columns: along, across
         ab = np.roll(ring, -1, axis=0) - ring
         # edge j's side test ab_j x (p - a_j) as one product: normals @ p.T + offsets
@@ -78,7 +101,7 @@ class Landmarks:
             self._prepare(problem)
         p = np.atleast_2d(np.asarray(points, dtype=float))
         x = np.asarray(x_from, dtype=float)
-        out = np.empty((len(p), 6))
+        out = np.empty((len(p), len(self.feature_names)))
         local = (p - self._entrance) @ self._frame                        # (m, 2): along, across
         across = (x - self._entrance) @ self._frame[:, 1]                 # x's side of the axis
         side = (-1.0 if across < 0 else 1.0) if x.ndim == 1 else np.where(across < 0, -1.0, 1.0)
@@ -90,10 +113,74 @@ class Landmarks:
         out[:, 3] = (edge.min(axis=0) >= 0) | (edge.max(axis=0) <= 0)
         out[:, 4] = local[:, 0] / self._diagonal
         out[:, 5] = np.abs(local[:, 1]) / self._diagonal
+        if self.offsets:
+            # toward the axis from p's side: the side the next step's features use
+            for j, target_along in ((6, 0.0), (8, self._length)):
+                d = np.column_stack([target_along - local[:, 0], np.abs(local[:, 1])]) / step_size
+                out[:, j:j + 2] = d / np.maximum(1.0, np.linalg.norm(d, axis=1))[:, None]
         return out
 
+    def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
+        return self.observe(problem, x_from, points, step_size)[:, :2]
+
     def config(self) -> dict:
-        return {}
+        return {"offsets": True} if self.offsets else {}
+
+
+class LocalPatch:
+    """The occupancy raster around each step's end point, and the step in world axes.
+
+    A step ``x -> p`` is observed as ``(step_x, step_y)`` -- the step over the steering
+    range -- followed by the ``size x size`` cells of the world's occupancy raster
+    (cells of ``resolution`` world units, 1 = occupied, outside the map counts as
+    occupied) centred on the cell holding ``p``, row-major with row 0 at the lower y.
+    It sees nothing but the map and the path, so a model trained on it plans in any
+    world drawn at the same scale. The raster is computed once per problem.
+    """
+
+    name = "local_patch"
+
+    def __init__(self, size: int = 21, resolution: float = 1.0) -> None:
+        from . import _validate
+
+        self.size = _validate.integer("size", size, minimum=1)
+        if self.size % 2 == 0:
+            raise InvalidInputError(f"size must be odd so the patch has a centre cell, got {size}")
+        self.resolution = _validate.real("resolution", resolution, minimum=0.0, strict=True)
+        self.feature_names = ("step_x", "step_y") + tuple(
+            f"cell_{r}_{c}" for r in range(self.size) for c in range(self.size))
+        self._problem: Problem | None = None
+
+    def _prepare(self, problem: Problem) -> None:
+        half = self.size // 2
+        grid = problem.world.occupancy(self.resolution).astype(np.float32)
+        padded = np.pad(grid, half, constant_values=1.0)
+        self._windows = np.lib.stride_tricks.sliding_window_view(padded, (self.size, self.size))
+        self._shape = np.array(grid.shape[::-1]) - 1          # largest (column, row) index
+        self._low = problem.world.low
+        self._problem = problem
+
+    def patches(self, problem: Problem, points: np.ndarray) -> np.ndarray:
+        """(m, size, size) occupancy around each point."""
+        if problem is not self._problem:
+            self._prepare(problem)
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        cell = np.clip(np.floor((p - self._low) / self.resolution).astype(int), 0, self._shape)
+        return self._windows[cell[:, 1], cell[:, 0]]
+
+    def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                step_size: float) -> np.ndarray:
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        out = np.empty((len(p), 2 + self.size * self.size), dtype=float)
+        out[:, :2] = (p - x_from) / step_size
+        out[:, 2:] = self.patches(problem, p).reshape(len(p), -1)
+        return out
+
+    def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
+        return (np.atleast_2d(np.asarray(points, dtype=float)) - x_from) / step_size
+
+    def config(self) -> dict:
+        return {"size": self.size, "resolution": self.resolution}
 
 
 def _corners(problem: Problem) -> np.ndarray:
@@ -112,13 +199,16 @@ def _corners(problem: Problem) -> np.ndarray:
     return lm
 
 
-OBSERVERS = {"landmarks": Landmarks}
+OBSERVERS = {"landmarks": Landmarks, "local_patch": LocalPatch}
 
 
 def observer_from_config(name: str, config: dict) -> Observer:
     """Rebuild a saved observer."""
     try:
         cls = OBSERVERS[name]
-    except KeyError:
+    except (KeyError, TypeError):
         raise InvalidInputError(f"unknown observer {name!r}; valid observers are {sorted(OBSERVERS)!r}") from None
-    return cls(**config)
+    try:
+        return cls(**config)
+    except TypeError as exc:
+        raise InvalidInputError(f"bad configuration {config!r} for observer {name!r}: {exc}") from None

@@ -67,7 +67,8 @@ class ModelSteer(Steer):
 
     Every tree node caches the model state reached there, brought up to date
     lazily: a new node takes the chosen candidate's next state when its parent is
-    the node it was steered from; otherwise (choose-parent picked another parent),
+    the node it was steered from (a model whose ``score`` returns no next states,
+    like the GRU, has it computed on first expansion instead); otherwise (choose-parent picked another parent),
     and for every node of a subtree that rewiring moved, the cached state is marked
     stale and recomputed from the nearest up-to-date ancestor when the node is next
     expanded (:meth:`state`). Most nodes are never expanded again, so this costs far
@@ -103,6 +104,8 @@ class ModelSteer(Steer):
         self._low, self._high = problem.world.low, problem.world.high
         self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
         self._classic_scale = 1.0 / (2.0 * (self.classic_sigma * step_size) ** 2)
+        # a model may need less of the candidates than the observer's full observation
+        self._observe = getattr(self.model, "observe_candidates", None) or self.model.observer.observe
 
     def propose(self, tree: SearchTree, i_near: int, x_rand: np.ndarray) -> np.ndarray:
         x_near = tree.nodes[i_near]
@@ -119,7 +122,7 @@ class ModelSteer(Steer):
         candidates[0] = mu
         if not self._ball_inside(x_near, step):
             candidates = candidates[((candidates >= self._low) & (candidates <= self._high)).all(axis=1)]
-        features = self.model.observer.observe(self.problem, x_near, candidates, step)
+        features = self._observe(self.problem, x_near, candidates, step)
         log_p, next_states = self.model.score(self.state(i_near), x_near, candidates, mu, features)
         self.scored += len(candidates)
         p = self.choice_probabilities(np.asarray(log_p, dtype=float), candidates, mu)
@@ -129,7 +132,7 @@ class ModelSteer(Steer):
             # the first index whose cumulative probability exceeds u: never a p = 0 candidate
             cs = np.cumsum(p)
             i = min(int(cs.searchsorted(rng.random() * cs[-1], side="right")), len(p) - 1)
-        self._pending = (i_near, candidates[i], next_states[i])
+        self._pending = (i_near, candidates[i], None if next_states is None else next_states[i])
         return candidates[i].copy()
 
     def _ball_inside(self, x: np.ndarray, r: float) -> bool:
@@ -152,8 +155,11 @@ class ModelSteer(Steer):
         pending = self._pending
         self._pending = None
         if pending is not None and pending[0] == tree.parents[i] and np.array_equal(pending[1], tree.nodes[i]):
-            self.states[i] = pending[2]
-            self.fresh[i] = True
+            if pending[2] is None:      # the model computes next states on demand
+                self.fresh[i] = False
+            else:
+                self.states[i] = pending[2]
+                self.fresh[i] = True
         else:
             self.fresh[i] = False
             self.invalidated += 1

@@ -1,6 +1,8 @@
 """Sequence models that score DeRRT*'s candidate steps (DESIGN §4).
 
 - :class:`HMMSteering` -- a Gaussian hidden Markov model (Baum-Welch, forward algorithm).
+- :class:`GRUSteering` -- a recurrent net with a Gaussian proposal head (PyTorch; imported
+  on first use, so HMM-only users never load torch).
 - :func:`load` / :func:`pretrained` -- model files and the models shipped in the package.
 """
 
@@ -8,4 +10,13 @@ from .base import SequenceModel
 from .hmm import HMMSteering
 from .io import load, pretrained
 
-__all__ = ["HMMSteering", "SequenceModel", "load", "pretrained"]
+
+def __getattr__(name: str):
+    if name == "GRUSteering":
+        from .gru import GRUSteering
+
+        return GRUSteering
+    raise AttributeError(f"module 'derrt.models' has no attribute {name!r}")
+
+
+__all__ = ["GRUSteering", "HMMSteering", "SequenceModel", "load", "pretrained"]

@@ -32,9 +32,6 @@ def save_model(path: str | Path, model, arrays: dict, hyper: dict) -> None:
 
 def load(path: str | Path):
     """Load a model saved with ``model.save(path)``."""
-    from .hmm import HMMSteering
-
-    kinds = {"hmm": HMMSteering}
     try:
         with np.load(path, allow_pickle=False) as f:
             if _HEADER not in f.files:
@@ -51,11 +48,12 @@ def load(path: str | Path):
     if header.get("format") != MODEL_FORMAT:
         raise InvalidInputError(f"{path}: model format {header.get('format')!r}, this derrt reads {MODEL_FORMAT}")
     kind = header.get("kind")
+    kinds = ("hmm", "gru")
     if kind not in kinds:
         raise InvalidInputError(f"{path}: unknown model kind {kind!r}; known kinds are {sorted(kinds)!r}")
     try:
         observer = observer_from_config(header["observer"], header["observer_config"])
-        model = kinds[kind].from_saved(observer, header["hyper"], arrays)
+        model = _model_class(kind).from_saved(observer, header["hyper"], arrays)
     except KeyError as exc:
         raise InvalidInputError(f"{path}: the model file lacks {exc}") from None
     except (TypeError, ValueError) as exc:
@@ -66,6 +64,16 @@ def load(path: str | Path):
         raise InvalidInputError(f"{path}: feature layout {header.get('features')!r} does not match "
                                 f"the observer's {list(model.feature_names)!r}")
     return model
+
+
+def _model_class(kind: str):
+    if kind == "hmm":
+        from .hmm import HMMSteering
+
+        return HMMSteering
+    from .gru import GRUSteering  # imports torch
+
+    return GRUSteering
 
 
 def pretrained(name: str | None = None):

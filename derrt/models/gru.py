@@ -1,0 +1,364 @@
+"""``GRUSteering``: a recurrent net that proposes the next step of a good path.
+
+Per step the net embeds the observer's observation (the step just taken plus what
+the observer sees at its end; with :class:`~derrt.observers.LocalPatch` a small CNN
+encodes the map patch, co-trained with the rest), updates a GRU (default 2 layers
+of 32) and its linear head gives a 2D Gaussian over the *next* step, in the
+observer's frame and over the steering range, with a diagonal covariance
+(log standard deviations ``a, b``). A full covariance was tried first and is worse:
+when two next steps are equally likely, maximum likelihood collapses it onto the
+line through both, a degenerate optimum the net does not leave (the overfit test
+shows it); the observer's axes (the passage's frame, the raster's axes) are the
+natural ones to be uncorrelated in.
+
+The cached state of a tree node is the GRU's hidden vector there followed by the
+head's Gaussian (mean, a, b), so scoring the ``k`` candidates of an expansion is
+one vectorised NumPy evaluation of that Gaussian -- no forward pass at all; the one
+forward pass per step happens in :meth:`advance`, when the planner first expands the
+new node. That single-step forward runs in NumPy on the trained weights
+(:class:`NumpyStep`, checked against the torch net in the tests): for one step
+PyTorch's per-operator overhead, and its thread pool when other processes share
+the cores, cost 10-100x more than the arithmetic. ``score`` therefore returns no
+next states, and :class:`derrt.steering.ModelSteer` computes a node's state on demand.
+
+DeRRT* mixes the model with the classic RRT* steer ``N(mu, sigma)``, sigma fixed
+(``ModelSteer(classic_weight, classic_sigma)``); the traces hold no ``mu``, so the net
+is trained by maximum likelihood of the demonstrated steps alone.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..exceptions import InvalidInputError
+from ..observers import LocalPatch, Observer
+from .base import NotFittedError
+
+#: Bounds of the log standard deviations (in steering ranges): keeps the density finite.
+LOG_SD_RANGE = (-4.0, 1.0)
+#: Numbers the head gives per step: mean (2) and log standard deviations (2).
+HEAD = 4
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+class PatchEncoder(nn.Module):
+    """Two 3x3 conv layers (32 and 64 channels), each with ReLU and 2x2 max pooling."""
+
+    def __init__(self, size: int, out: int) -> None:
+        super().__init__()
+        self.size = size
+        self.conv = nn.Sequential(
+            nn.Conv2d(1, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, 2),
+            nn.Conv2d(32, 64, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, 2), nn.Flatten())
+        side = size // 2 // 2
+        self.fc = nn.Linear(64 * side * side, out)
+
+    def forward(self, cells: torch.Tensor) -> torch.Tensor:
+        """(..., size*size) -> (..., out)."""
+        lead = cells.shape[:-1]
+        x = cells.reshape(-1, 1, self.size, self.size)
+        return self.fc(self.conv(x)).reshape(*lead, -1)
+
+
+class StepNet(nn.Module):
+    """Embedding -> GRU -> Gaussian head. With ``patch`` the features after the first
+    two are a ``patch x patch`` raster, encoded by a :class:`PatchEncoder`."""
+
+    def __init__(self, n_features: int, hidden: int = 32, layers: int = 2, embed: int = 32,
+                 patch: int | None = None) -> None:
+        super().__init__()
+        self.patch = patch
+        if patch:
+            self.encoder = PatchEncoder(patch, embed)
+            self.embed = nn.Linear(2 + embed, embed)
+        else:
+            self.embed = nn.Linear(n_features, embed)
+        self.gru = nn.GRU(embed, hidden, layers, batch_first=True)
+        self.head = nn.Linear(hidden, HEAD)
+        self.hidden, self.layers = hidden, layers
+
+    def embedding(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.patch:
+            obs = torch.cat([obs[..., :2], torch.tanh(self.encoder(obs[..., 2:]))], dim=-1)
+        return torch.tanh(self.embed(obs))
+
+    def gaussian(self, out: torch.Tensor) -> torch.Tensor:
+        """Head output with the log standard deviations squashed into LOG_SD_RANGE."""
+        g = self.head(out)
+        lo, hi = LOG_SD_RANGE
+        return torch.cat([g[..., :2], lo + (hi - lo) * torch.sigmoid(g[..., 2:])], dim=-1)
+
+    def forward(self, obs: torch.Tensor, h0: torch.Tensor | None = None):
+        """obs (B, T, F) -> Gaussians (B, T, HEAD) after each step, final hidden (layers, B, H)."""
+        out, h = self.gru(self.embedding(obs), h0)
+        return self.gaussian(out), h
+
+
+def gaussian_log_density(g: np.ndarray | torch.Tensor, x):
+    """log N(x; mean, diag(e^2a, e^2b)) for head outputs ``g`` (..., 4) = (mean, a, b);
+    works on NumPy arrays and torch tensors."""
+    lib = torch if isinstance(g, torch.Tensor) else np
+    a, b = g[..., 2], g[..., 3]
+    z1 = (x[..., 0] - g[..., 0]) * lib.exp(-a)
+    z2 = (x[..., 1] - g[..., 1]) * lib.exp(-b)
+    return -_LOG_2PI - a - b - 0.5 * (z1 * z1 + z2 * z2)
+
+
+class GRUSteering:
+    """A GRU over path steps whose head proposes the next step (scikit-learn estimator contract).
+
+    ``observer``: :class:`~derrt.observers.Landmarks` by default; a
+    :class:`~derrt.observers.LocalPatch` observer adds the co-trained CNN. Training:
+    Adam on padded minibatches (masked), gradient-norm clipping, ``val_fraction`` of
+    the traces held out for early stopping (``patience`` epochs), all seeded.
+    """
+
+    kind = "gru"
+
+    def __init__(self, observer: Observer | None = None, *, hidden: int = 32, layers: int = 2,
+                 embed: int = 32, epochs: int = 200, batch_size: int = 32, lr: float = 3e-3,
+                 weight_decay: float = 0.0, clip: float = 1.0, val_fraction: float = 0.1,
+                 patience: int = 15, seed: int = 0, progress: bool = False) -> None:
+        from ..observers import Landmarks
+
+        self.observer = observer if observer is not None else Landmarks()
+        self.hidden, self.layers, self.embed = hidden, layers, embed
+        self.epochs, self.batch_size, self.lr = epochs, batch_size, lr
+        self.weight_decay, self.clip = weight_decay, clip
+        self.val_fraction, self.patience = val_fraction, patience
+        self.seed, self.progress = seed, progress
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        return tuple(self.observer.feature_names)
+
+    def _new_net(self) -> StepNet:
+        patch = self.observer.size if isinstance(self.observer, LocalPatch) else None
+        return StepNet(len(self.feature_names), self.hidden, self.layers, self.embed, patch)
+
+    def _net(self) -> StepNet:
+        try:
+            return self.net_
+        except AttributeError:
+            raise NotFittedError("this GRUSteering is not fitted yet; call fit(traces) or load a model") from None
+
+    # -- the SequenceModel seam ------------------------------------------------------------
+    @property
+    def state_size(self) -> int:
+        return self.layers * self.hidden + HEAD
+
+    def initial_state(self, problem) -> np.ndarray:
+        """The state after observing the start (a zero step to the root)."""
+        self._net()
+        s = problem.start
+        features = self.observer.observe(problem, s, s[None], self.step_size_)[0]
+        return self.advance(np.zeros(self.state_size), s, s, features)
+
+    def observe_candidates(self, problem, x_from, candidates, step_size) -> np.ndarray:
+        """What :meth:`score` needs of the candidates: only their steps."""
+        return self.observer.steps(problem, x_from, candidates, step_size)
+
+    def score(self, state, x_from, candidates, mu, features):
+        """Log-density of each candidate's step under the node's Gaussian; next states on demand."""
+        return gaussian_log_density(state[-HEAD:], features[:, :2]), None
+
+    def advance(self, state, x_from, x_to, features):
+        self._net()
+        return self._step(state, features)
+
+    def _set_net(self, net: StepNet) -> None:
+        net.eval()
+        self.net_ = net
+        self._step = NumpyStep(net)
+
+    # -- training --------------------------------------------------------------------------
+    def sequences(self, traces) -> list[np.ndarray]:
+        """Per trace: its observations (T + 1, F), the first one a zero step at the start."""
+        seqs = []
+        for i, path in enumerate(traces.paths):
+            if len(path) < 2:
+                continue
+            prev = np.vstack([path[:1], path[:-1]])
+            seqs.append(self.observer.observe(traces.problem(i), prev, path, traces.step_size)
+                        .astype(np.float32))
+        if not seqs:
+            raise InvalidInputError("the traces hold no path with at least one step")
+        return seqs
+
+    def fit(self, traces) -> GRUSteering:
+        from tqdm.auto import tqdm
+
+        seqs = self.sequences(traces)
+        torch.manual_seed(self.seed)
+        rng = np.random.default_rng(self.seed)
+        order = rng.permutation(len(seqs))
+        n_val = int(round(self.val_fraction * len(seqs))) if len(seqs) > 1 else 0
+        val = [seqs[i] for i in order[:n_val]]
+        train = [seqs[i] for i in order[n_val:]]
+        net = self._new_net()
+        opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+        best, best_state, stale, history = math.inf, None, 0, []
+        bar = tqdm(range(self.epochs), desc="GRU epochs", disable=not self.progress)
+        for _ in bar:
+            net.train()
+            losses = []
+            n_batches = max(1, math.ceil(len(train) / self.batch_size))
+            for idx in np.array_split(rng.permutation(len(train)), n_batches):
+                loss = _nll(net, *_pad([train[i] for i in idx]))
+                opt.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(net.parameters(), self.clip)
+                opt.step()
+                losses.append(loss.item())
+            net.eval()
+            with torch.no_grad():
+                v = float(_nll(net, *_pad(val))) if val else float(np.mean(losses))
+            history.append((float(np.mean(losses)), v))
+            bar.set_postfix(train=f"{history[-1][0]:.3f}", val=f"{v:.3f}")
+            if v < best - 1e-4:
+                best, best_state, stale = v, copy.deepcopy(net.state_dict()), 0
+            else:
+                stale += 1
+                if stale >= self.patience:
+                    break
+        bar.close()
+        net.load_state_dict(best_state)
+        self._set_net(net)
+        self.history_ = history
+        self.best_val_nll_ = best
+        self.step_size_ = float(traces.step_size)
+        return self
+
+    def log_likelihood(self, traces) -> float:
+        """Mean log-density per demonstrated step of ``traces`` (higher is better)."""
+        with torch.no_grad():
+            return -float(_nll(self._net(), *_pad(self.sequences(traces))))
+
+    # -- files -----------------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        from .io import save_model
+
+        arrays = {f"net.{k}": v.detach().numpy() for k, v in self._net().state_dict().items()}
+        save_model(path, self, arrays, {"hidden": self.hidden, "layers": self.layers, "embed": self.embed,
+                                        "step_size": self.step_size_})
+
+    @classmethod
+    def from_saved(cls, observer: Observer, hyper: dict, arrays: dict) -> GRUSteering:
+        model = cls(observer, hidden=int(hyper["hidden"]), layers=int(hyper["layers"]),
+                    embed=int(hyper["embed"]))
+        net = model._new_net()
+        expected = net.state_dict()
+        got = {k[4:]: v for k, v in arrays.items() if k.startswith("net.")}
+        if set(got) != set(expected):
+            missing, unexpected = sorted(set(expected) - set(got)), sorted(set(got) - set(expected))
+            raise InvalidInputError(f"GRU weights do not match the architecture: missing {missing}, "
+                                    f"unexpected {unexpected}")
+        state = {}
+        for k, ref in expected.items():
+            v = np.asarray(got[k])
+            if v.shape != tuple(ref.shape) or v.dtype.kind not in "fi" or not np.isfinite(v).all():
+                raise InvalidInputError(f"GRU weight {k!r}: expected finite numbers of shape "
+                                        f"{tuple(ref.shape)}, got {v.dtype} {v.shape}")
+            state[k] = torch.as_tensor(v.astype(np.float32))
+        net.load_state_dict(state)
+        model._set_net(net)
+        model.step_size_ = float(hyper["step_size"])
+        return model
+
+
+class NumpyStep:
+    """One step of a :class:`StepNet` in NumPy (float64): ``state, obs -> next state``.
+
+    The same arithmetic as the torch modules -- conv as an im2col matrix product,
+    PyTorch's GRU gate order (r, z, n) -- on a copy of the weights. The CNN is most
+    of the arithmetic and sees only the patch, and a tree visits the same patches
+    over and over (open space is all zeros), so the code of each binary patch is
+    kept (up to ``CODE_CACHE`` of them).
+    """
+
+    CODE_CACHE = 50_000
+
+    def __init__(self, net: StepNet) -> None:
+        w = {k: v.detach().numpy().astype(float) for k, v in net.state_dict().items()}
+        self.layers, self.hidden, self.patch = net.layers, net.hidden, net.patch
+        if self.patch:
+            c1, c2 = w["encoder.conv.0.weight"], w["encoder.conv.3.weight"]      # (32, 1, 3, 3), (64, 32, 3, 3)
+            self.conv1 = (c1.transpose(2, 3, 1, 0).reshape(-1, c1.shape[0]), w["encoder.conv.0.bias"])
+            self.conv2 = (c2.transpose(2, 3, 1, 0).reshape(-1, c2.shape[0]), w["encoder.conv.3.bias"])
+            self.fc = (w["encoder.fc.weight"].T, w["encoder.fc.bias"])
+        self.embed = (w["embed.weight"].T, w["embed.bias"])
+        self.gru = [(w[f"gru.weight_ih_l{i}"].T, w[f"gru.bias_ih_l{i}"], w[f"gru.weight_hh_l{i}"].T,
+                     w[f"gru.bias_hh_l{i}"]) for i in range(self.layers)]
+        self.head = (w["head.weight"].T, w["head.bias"])
+        self._codes: dict[bytes, np.ndarray] = {}
+
+    def patch_code(self, cells: np.ndarray) -> np.ndarray:
+        """The CNN's code of one flattened patch (cached for 0/1 patches)."""
+        binary = cells != 0
+        key = np.packbits(binary).tobytes() if np.array_equal(binary, cells) else None
+        code = self._codes.get(key) if key is not None else None
+        if code is None:
+            x = cells.reshape(self.patch, self.patch, 1)
+            x = self._conv_relu_pool(self._conv_relu_pool(x, self.conv1), self.conv2)
+            code = np.tanh(x.transpose(2, 0, 1).reshape(-1) @ self.fc[0] + self.fc[1])   # torch flattens (C, H, W)
+            if key is not None:
+                if len(self._codes) >= self.CODE_CACHE:
+                    self._codes.clear()
+                self._codes[key] = code
+        return code
+
+    @staticmethod
+    def _conv_relu_pool(x: np.ndarray, weight: tuple) -> np.ndarray:
+        """(H, W, C) -> 3x3 'same' conv, ReLU, 2x2 max pool -> (H//2, W//2, C')."""
+        h, w_, c = x.shape
+        padded = np.pad(x, ((1, 1), (1, 1), (0, 0)))
+        cols = np.lib.stride_tricks.sliding_window_view(padded, (3, 3), axis=(0, 1))   # (H, W, C, 3, 3)
+        cols = cols.transpose(0, 1, 3, 4, 2).reshape(h * w_, 9 * c)
+        y = np.maximum(cols @ weight[0] + weight[1], 0.0).reshape(h, w_, -1)
+        h2, w2 = h // 2, w_ // 2
+        return y[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2, -1).max(axis=(1, 3))
+
+    def __call__(self, state: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        if self.patch:
+            obs = np.concatenate([obs[:2], self.patch_code(obs[2:])])
+        x = np.tanh(obs @ self.embed[0] + self.embed[1])
+        hs = state[:-HEAD].reshape(self.layers, self.hidden)
+        out = np.empty(self.layers * self.hidden + HEAD)
+        n_h = self.hidden
+        for i, (w_ih, b_ih, w_hh, b_hh) in enumerate(self.gru):
+            gi, gh = x @ w_ih + b_ih, hs[i] @ w_hh + b_hh
+            r = 1.0 / (1.0 + np.exp(-(gi[:n_h] + gh[:n_h])))
+            z = 1.0 / (1.0 + np.exp(-(gi[n_h:2 * n_h] + gh[n_h:2 * n_h])))
+            n = np.tanh(gi[2 * n_h:] + r * gh[2 * n_h:])
+            x = (1.0 - z) * n + z * hs[i]
+            out[i * n_h:(i + 1) * n_h] = x
+        g = x @ self.head[0] + self.head[1]
+        lo, hi = LOG_SD_RANGE
+        out[-HEAD:-2] = g[:2]
+        out[-2:] = lo + (hi - lo) / (1.0 + np.exp(-g[2:]))
+        return out
+
+
+def _pad(seqs: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Right-pad sequences to one (B, T, F) tensor plus a (B, T) mask of real steps."""
+    t = max(len(s) for s in seqs)
+    x = np.zeros((len(seqs), t, seqs[0].shape[1]), dtype=np.float32)
+    mask = np.zeros((len(seqs), t), dtype=np.float32)
+    for i, s in enumerate(seqs):
+        x[i, :len(s)] = s
+        mask[i, :len(s)] = 1.0
+    return torch.from_numpy(x), torch.from_numpy(mask)
+
+
+def _nll(net: StepNet, obs: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean negative log-density of each next step given the steps before it."""
+    g, _ = net(obs[:, :-1])
+    target = obs[:, 1:, :2]
+    m = mask[:, 1:]
+    return -(gaussian_log_density(g, target) * m).sum() / m.sum()

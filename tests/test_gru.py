@@ -1,0 +1,254 @@
+"""GRUSteering, its CNN patch encoder and the LocalPatch observer."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given
+from hypothesis import strategies as st
+
+import derrt
+from derrt.envs import bug_trap, narrow_passage
+from derrt.models import load
+from derrt.models.gru import GRUSteering, PatchEncoder, StepNet, gaussian_log_density
+from derrt.observers import LocalPatch
+from derrt.steering import ModelSteer
+from derrt.traces import TraceSet, collect_traces
+
+from .helpers import assert_tree_consistent, assert_valid_solution
+
+
+@pytest.fixture(scope="module")
+def traces():
+    return collect_traces("narrow_passage", 6, samples=2500, n_jobs=1, progress=False)
+
+
+@pytest.fixture(scope="module")
+def gru(traces):
+    return GRUSteering(hidden=16, epochs=30, seed=0).fit(traces)
+
+
+def zigzag_traces(n=8, steps=8) -> TraceSet:
+    """Paths from the bug trap's starts alternating a +x and a +y step of 4: the next
+    step is predictable from the last one only by a model that reads its input."""
+    paths = []
+    for seed in range(n):
+        p = [bug_trap("train", seed).problem.start]
+        for t in range(steps):
+            p.append(p[-1] + (np.array([4.0, 0.0]) if t % 2 == 0 else np.array([0.0, 4.0])))
+        paths.append(np.array(p))
+    return TraceSet("bug_trap", "train", paths, list(range(n)), 4.0)
+
+
+@pytest.fixture(scope="module")
+def cnn_gru():
+    return GRUSteering(LocalPatch(21), hidden=16, epochs=150, patience=150, lr=1e-2, val_fraction=0.0,
+                       seed=0).fit(
+        zigzag_traces())
+
+
+@given(st.floats(-1, 1), st.floats(-1, 1), st.floats(-2, 0.5), st.floats(-2, 0.5))
+def test_gaussian_density_matches_torch(mx, my, a, b):
+    g = np.array([mx, my, a, b])
+    x = np.random.default_rng(0).normal(size=(5, 2))
+    L = torch.tensor([[np.exp(a), 0.0], [0.0, np.exp(b)]], dtype=torch.float64)
+    ref = torch.distributions.MultivariateNormal(torch.tensor([mx, my], dtype=torch.float64), scale_tril=L)
+    np.testing.assert_allclose(gaussian_log_density(g, x), ref.log_prob(torch.from_numpy(x)).numpy(), atol=1e-9)
+    assert np.allclose(gaussian_log_density(torch.from_numpy(g), torch.from_numpy(x)).numpy(),
+                       gaussian_log_density(g, x))
+
+
+def test_proposal_density_normalises_over_the_plane(gru, traces):
+    problem = traces.problem(0)
+    state = gru.initial_state(problem)
+    h = 0.01
+    u = np.arange(-8, 8, h) + h / 2          # +-8 steering ranges: beyond exp(LOG_SD max)=2.7 x 2.9 sd
+    gx, gy = np.meshgrid(u, u)
+    steps = np.column_stack([gx.ravel(), gy.ravel()])
+    log_p, nxt = gru.score(state, problem.start, problem.start + steps * 6.0, None, steps)
+    assert nxt is None and log_p.shape == (len(steps),)
+    assert np.exp(log_p).sum() * h * h == pytest.approx(1.0, abs=2e-3)
+
+
+def test_shapes_of_the_encoder_the_net_and_the_state():
+    enc = PatchEncoder(21, 32)
+    assert enc(torch.zeros(7, 441)).shape == (7, 32)
+    assert enc(torch.zeros(2, 3, 441)).shape == (2, 3, 32)
+    net = StepNet(443, hidden=32, layers=2, embed=32, patch=21)
+    g, h = net(torch.zeros(4, 5, 443))
+    assert g.shape == (4, 5, 4) and h.shape == (2, 4, 32)
+    sd = g[..., 2:4]
+    assert (sd >= -4).all() and (sd <= 1).all()
+    model = GRUSteering(LocalPatch(21))
+    assert model.state_size == 2 * 32 + 4 and len(model.feature_names) == 443
+
+
+def test_local_patch_reads_the_raster_around_each_point():
+    sc = bug_trap("default")
+    obs = LocalPatch(21)
+    grid = sc.problem.world.occupancy(1.0)       # 110 x 110, row 0 at y = -55
+    pts = np.array([[0.5, 0.5], [18.5, 0.5], [-54.5, -54.5], [55.0, 55.0]])
+    patches = obs.patches(sc.problem, pts)
+    assert patches.shape == (4, 21, 21)
+    # (0.5, 0.5) lies in cell (row 55, column 55): the patch is rows/columns 45..65
+    np.testing.assert_array_equal(patches[0], grid[45:66, 45:66])
+    np.testing.assert_array_equal(patches[1], grid[45:66, 63:84])
+    assert patches[2][:10].all() and patches[2][:, :10].all()        # outside the map counts as occupied
+    np.testing.assert_array_equal(patches[2][10:, 10:], grid[:11, :11])
+    assert patches[3][11:].all() and patches[3][:, 11:].all()
+    f = obs.observe(sc.problem, np.array([0.0, 0.0]), pts[:2], 4.0)
+    assert f.shape == (2, 443)
+    np.testing.assert_allclose(f[:, :2], pts[:2] / 4.0)
+    np.testing.assert_array_equal(f[0, 2:], grid[45:66, 45:66].ravel())
+    np.testing.assert_allclose(obs.steps(sc.problem, np.zeros(2), pts[:2], 4.0), f[:, :2])
+    with pytest.raises(derrt.InvalidInputError, match="size must be odd"):
+        LocalPatch(20)
+
+
+def test_a_tiny_cnn_gru_overfits_a_pattern_it_must_remember(cnn_gru):
+    """After a +x step the next is +y and vice versa: the head must follow its input."""
+    sc = bug_trap("train", 0)
+    problem, obs = sc.problem, cnn_gru.observer
+    s = cnn_gru.initial_state(problem)
+    x = problem.start
+    for t in range(6):
+        step = np.array([4.0, 0.0]) if t % 2 == 0 else np.array([0.0, 4.0])
+        mean = s[-4:-2]
+        np.testing.assert_allclose(mean, step / 4.0, atol=0.1)
+        assert s[-2] < np.log(0.1) and s[-1] < np.log(0.1)        # and it is confident about it
+        f = obs.observe(problem, x, (x + step)[None], 4.0)[0]
+        s = cnn_gru.advance(s, x, x + step, f)
+        x = x + step
+    assert cnn_gru.history_[-1][0] < cnn_gru.history_[0][0] - 2.0
+
+
+def test_training_is_deterministic_under_a_seed(traces):
+    a = GRUSteering(hidden=8, epochs=3, seed=4).fit(traces)
+    b = GRUSteering(hidden=8, epochs=3, seed=4).fit(traces)
+    for (k, va), vb in zip(a.net_.state_dict().items(), b.net_.state_dict().values()):
+        assert torch.equal(va, vb), k
+    assert a.history_ == b.history_
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cached_gru_states_equal_states_recomputed_from_the_root(gru, seed):
+    sc = narrow_passage("test", 900 + seed)
+    steer = ModelSteer(gru, k=10)
+    result = derrt.plan(sc.problem, steer=steer, max_samples=500, seed=seed, step_size=6.0)
+    tree = result.tree
+    assert steer.scored > 0
+    for i in range(len(tree)):
+        chain = [i]
+        while chain[-1] > 0:
+            chain.append(int(tree.parents[chain[-1]]))
+        s = gru.initial_state(sc.problem)
+        for a, b in zip(chain[::-1][:-1], chain[::-1][1:]):
+            f = gru.observer.observe(sc.problem, tree.nodes[a], tree.nodes[b][None], 6.0)[0]
+            s = gru.advance(s, tree.nodes[a], tree.nodes[b], f)
+        np.testing.assert_allclose(steer.state(i), s, atol=1e-6)
+    assert_tree_consistent(sc.problem, tree)
+    if result.solved:
+        assert_valid_solution(sc.problem, result)
+
+
+def test_cnn_gru_plans_a_bug_trap_with_valid_paths(cnn_gru):
+    sc = bug_trap("test", 3, scale=1.1)
+    result = derrt.plan(sc.problem, model=cnn_gru, max_samples=1500, seed=0)
+    assert_tree_consistent(sc.problem, result.tree)
+    if result.solved:
+        assert_valid_solution(sc.problem, result)
+
+
+def test_save_load_round_trip(gru, cnn_gru, tmp_path):
+    for model, problem in ((gru, narrow_passage("test", 0).problem), (cnn_gru, bug_trap("test", 0).problem)):
+        path = tmp_path / f"{model.observer.name}.npz"
+        model.save(path)
+        again = load(path)
+        assert isinstance(again, GRUSteering) and again.step_size_ == model.step_size_
+        s0, s1 = model.initial_state(problem), again.initial_state(problem)
+        np.testing.assert_allclose(s0, s1, atol=1e-6)
+        x = problem.start
+        f = model.observer.observe(problem, x, (x + 1.0)[None], model.step_size_)[0]
+        np.testing.assert_allclose(model.advance(s0, x, x + 1.0, f), again.advance(s1, x, x + 1.0, f), atol=1e-6)
+
+
+def test_bad_gru_files_are_clear_errors(gru, tmp_path):
+    path = tmp_path / "m.npz"
+    gru.save(path)
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    header = arrays.pop("derrt_header")
+
+    def write(a, h=header):
+        with open(tmp_path / "bad.npz", "wb") as fh:
+            np.savez(fh, derrt_header=h, **a)
+        return tmp_path / "bad.npz"
+
+    name = "net.head.weight"
+    missing = {k: v for k, v in arrays.items() if k != name}
+    with pytest.raises(derrt.InvalidInputError, match="missing \\['head.weight'\\]"):
+        load(write(missing))
+    with pytest.raises(derrt.InvalidInputError, match="GRU weight 'head.weight'"):
+        load(write(arrays | {name: arrays[name][:, :3]}))
+    with pytest.raises(derrt.InvalidInputError, match="GRU weight 'head.weight'"):
+        load(write(arrays | {name: np.full_like(arrays[name], np.nan)}))
+    h = json.loads(str(header))
+    h["hyper"]["hidden"] = 64
+    with pytest.raises(derrt.InvalidInputError, match="GRU weight"):
+        load(write(arrays, np.array(json.dumps(h))))
+    del h["hyper"]["embed"]
+    with pytest.raises(derrt.InvalidInputError, match="lacks 'embed'"):
+        load(write(arrays, np.array(json.dumps(h))))
+    h = json.loads(str(header)) | {"observer_config": {"size": 20}}
+    with pytest.raises(derrt.InvalidInputError, match="observer 'landmarks'"):
+        load(write(arrays, np.array(json.dumps(h))))
+
+
+def test_unfitted_gru_says_so():
+    with pytest.raises(derrt.models.base.NotFittedError, match="not fitted"):
+        GRUSteering().initial_state(narrow_passage("test", 0).problem)
+
+
+@pytest.mark.parametrize("patch", [None, 21])
+def test_numpy_step_equals_the_torch_net(patch):
+    from derrt.models.gru import NumpyStep
+
+    torch.manual_seed(0)
+    n_features = 2 + 441 if patch else 10
+    net = StepNet(n_features, hidden=32, layers=2, embed=32, patch=patch).eval()
+    step = NumpyStep(net)
+    rng = np.random.default_rng(1)
+    obs = rng.normal(size=(6, n_features))
+    if patch:
+        obs[:, 2:] = rng.random((6, 441)) < 0.3
+        obs[3, 2:] = obs[1, 2:]                   # a repeated patch comes from the cache
+    with torch.no_grad():
+        g, h = net(torch.as_tensor(obs, dtype=torch.float32)[None])
+    state = np.zeros(2 * 32 + 4)
+    for t in range(len(obs)):
+        state = step(state, obs[t])
+        np.testing.assert_allclose(state[-4:], g[0, t].numpy(), atol=1e-5)
+    np.testing.assert_allclose(state[:-4], h[:, 0].reshape(-1).numpy(), atol=1e-5)
+    if patch:
+        assert len(step._codes) == 5
+
+
+def test_landmark_offsets_point_at_the_entrance_and_exit_in_steering_ranges():
+    from derrt.observers import Landmarks
+
+    sc = narrow_passage("test", 4)
+    p, lm = sc.problem, sc.problem.landmarks
+    entrance, exit_ = lm[:2].mean(0), lm[2:].mean(0)
+    obs = Landmarks(offsets=True)
+    assert obs.feature_names[-4:] == Landmarks.OFFSET_FEATURES
+    near = entrance + np.array([-3.0, 2.0])              # 3 before the entrance, 2 off the axis
+    far = entrance + np.array([-30.0, 0.0])
+    f = obs.observe(p, near, np.array([near, far, (entrance + exit_) / 2]), 6.0)
+    np.testing.assert_allclose(f[0, 6:8], [0.5, 2 / 6])                  # within one range: exact
+    np.testing.assert_allclose(f[1, 6:8], [1.0, 0.0])                    # farther: the unit direction
+    assert f[2, 6] < 0 and f[2, 8] > 0                                   # mid-channel: behind and ahead
+    plain = Landmarks().observe(p, near, np.array([near, far, (entrance + exit_) / 2]), 6.0)
+    np.testing.assert_allclose(f[:, :6], plain)                          # the other features are unchanged
+    with pytest.raises(derrt.InvalidInputError, match="offsets must be True or False"):
+        Landmarks(offsets=1)
