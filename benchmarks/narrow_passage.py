@@ -1,18 +1,19 @@
-"""Table I: the long narrow passage, RRT* against DeRRT*/HMM (the GRU column comes later).
+"""Table I: the long narrow passage, RRT* against DeRRT*/HMM and DeRRT*/GRU.
 
 Protocol (docs/benchmarks.md has the figures):
 - test instances ``narrow_passage("test", i)`` for i in 0..runs-1: 60x30 maps, channel
   width ~U(0.2, 0.35), length ~U(26, 40), point robot, goal radius 1.5, step size 6,
   goal bias 0.05; planner seed i. Fixed on RRT* alone before DeRRT* was evaluated.
-- the model is the shipped ``narrow_passage_hmm`` (trained on the train split only);
-  DeRRT*'s k (80) and classic weight (0.2) were chosen on the val split (``--sweep``).
+- the models are the shipped ``narrow_passage_hmm`` and ``narrow_passage_gru`` (trained
+  on the train split only); each one's k and classic weight were chosen on the val
+  split (``--sweep hmm``, ``--sweep gru``), never on test.
 - each run plans up to ``--max-samples`` iterations; because a run is a prefix of any
   longer run with the same seed, success at a budget b is ``first_solution_sample <= b``
   and success at a time t is ``first_solution_time <= t``.
 
     python benchmarks/narrow_passage.py            # 500 runs (several minutes)
     python benchmarks/narrow_passage.py --quick    # 60 runs, about a minute
-    python benchmarks/narrow_passage.py --sweep    # k and classic-weight sweep on the val split
+    python benchmarks/narrow_passage.py --sweep gru   # k and classic-weight sweep on the val split
 """
 
 from __future__ import annotations
@@ -36,14 +37,25 @@ RESULTS = Path(__file__).resolve().parent / "results"
 BUDGETS = [100, 200, 400, 600, 1000, 2000]
 RRT_SAMPLES = 8000   # RRT* iterations per run: enough to outlast DeRRT*'s time for 600 samples
 PAPER = {"RRT*": "3.83% (±1.68)", "DeRRT*/HMM": "24.02% (±3.74)", "DeRRT*/GRU": "47.67% (±4.38)"}
+MODELS = {"DeRRT*/HMM": "narrow_passage_hmm", "DeRRT*/GRU": "narrow_passage_gru"}
+#: (k, classic weight) per model, chosen on the val split (benchmarks/results/narrow_passage_sweep*.md)
+SETTINGS = {"DeRRT*/HMM": (80, 0.2), "DeRRT*/GRU": (80, 0.2)}
+
+
+_loaded: dict = {}   # each process loads each shipped model once
+
+
+def steer_for(planner: str, k: int, weight: float):
+    if planner == "RRT*":
+        return None
+    if planner not in _loaded:
+        _loaded[planner] = pretrained(MODELS[planner])
+    return ModelSteer(_loaded[planner], k=k, classic_weight=weight)
 
 
 def run_one(i: int, planner: str, max_samples: int, split: str, k: int, weight: float) -> dict:
     sc = narrow_passage(split, i)
-    if planner == "RRT*":
-        steer = None
-    else:
-        steer = ModelSteer(pretrained("narrow_passage_hmm"), k=k, classic_weight=weight)
+    steer = steer_for(planner, k, weight)
     r = derrt.plan(sc.problem, steer=steer, max_samples=max_samples, seed=i, step_size=sc.step_size)
     s = r.stats
     return {"planner": planner, "instance": i, "split": split, "solved": int(r.solved),
@@ -77,25 +89,25 @@ def summary(x: np.ndarray, batches: int = 5) -> str:
     return f"{100 * p:.2f}% (±{100 * sd:.2f}; 95% CI {100 * (centre - half):.1f}–{100 * (centre + half):.1f})"
 
 
-def run_all(planners, runs: int, max_samples: int, split: str, k: int, weight: float, n_jobs: int) -> list[dict]:
+def run_all(planners, runs: int, max_samples: int, split: str, settings: dict, n_jobs: int) -> list[dict]:
     from joblib import Parallel, delayed
 
-    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, max_samples, split, k, weight)
+    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, max_samples, split, *settings.get(p, (1, 1.0)))
                                    for p in planners for i in range(runs))
 
 
-def heat_map(out: Path, instance: int, runs: int, k: int, weight: float) -> None:
+def heat_map(out: Path, instance: int, runs: int, settings: dict) -> None:
     from derrt.viz import draw_world, new_figure
 
     sc = narrow_passage("test", instance)
-    fig = new_figure(sc.problem, width=12)
-    fig.set_size_inches(12, 12 / 2 * sc.problem.world.extent[1] / sc.problem.world.extent[0] + 0.8)
-    for j, planner in enumerate(["RRT*", "DeRRT*/HMM"]):
-        ax = fig.add_subplot(1, 2, j + 1)
+    planners = ["RRT*", *MODELS]
+    fig = new_figure(sc.problem, width=18)
+    fig.set_size_inches(18, 18 / 3 * sc.problem.world.extent[1] / sc.problem.world.extent[0] + 0.8)
+    for j, planner in enumerate(planners):
+        ax = fig.add_subplot(1, len(planners), j + 1)
         pts = []
         for seed in range(runs):
-            steer = None if planner == "RRT*" else ModelSteer(pretrained("narrow_passage_hmm"), k=k,
-                                                               classic_weight=weight)
+            steer = steer_for(planner, *settings.get(planner, (1, 1.0)))
             pts.append(derrt.plan(sc.problem, steer=steer, max_samples=600, seed=seed,
                                   step_size=sc.step_size).tree.nodes)
         pts = np.concatenate(pts)
@@ -108,15 +120,15 @@ def heat_map(out: Path, instance: int, runs: int, k: int, weight: float) -> None
     fig.savefig(out, dpi=110)
 
 
-def sweep(runs: int, n_jobs: int) -> str:
+def sweep(planner: str, runs: int, n_jobs: int) -> str:
     lines = ["| k | classic weight | val success @600 | µs/iteration |", "|---:|---:|---:|---:|"]
     for k in (5, 10, 20, 40, 80, 160):
         for w in (0.0, 0.2, 0.5):
-            rows = run_all(["DeRRT*/HMM"], runs, 600, "val", k, w, n_jobs)
+            rows = run_all([planner], runs, 600, "val", {planner: (k, w)}, n_jobs)
             lines.append(f"| {k} | {w} | {summary(success_at(rows, 600))} | "
                          f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
             print(lines[-1], flush=True)
-    rows = run_all(["RRT*"], runs, 600, "val", 10, 0.0, n_jobs)
+    rows = run_all(["RRT*"], runs, 600, "val", {}, n_jobs)
     lines.append(f"| RRT* | — | {summary(success_at(rows, 600))} | "
                  f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
     return "\n".join(lines)
@@ -126,27 +138,27 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="60 runs")
     ap.add_argument("--runs", type=int, default=500)
-    ap.add_argument("--k", type=int, default=80, help="DeRRT* candidates per expansion (val optimum)")
-    ap.add_argument("--weight", type=float, default=0.2, help="DeRRT* weight of the classic point")
     ap.add_argument("--jobs", type=int, default=-1)
-    ap.add_argument("--sweep", action="store_true", help="sweep k and the weight on the val split")
+    ap.add_argument("--sweep", choices=("hmm", "gru"), help="sweep k and the weight of one model on the val split")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
     if args.sweep:
-        table = sweep(60 if args.quick else 200, args.jobs)
-        text = "## DeRRT*/HMM settings on the val split (600 samples)\n\n" + table
-        (RESULTS / "narrow_passage_sweep.md").write_text(text + "\n")
+        planner = f"DeRRT*/{args.sweep.upper()}"
+        table = sweep(planner, 60 if args.quick else 200, args.jobs)
+        text = f"## {planner} settings on the val split (600 samples)\n\n" + table
+        name = "narrow_passage_sweep" + ("" if args.sweep == "hmm" else "_gru") + ("_quick" if args.quick else "")
+        (RESULTS / f"{name}.md").write_text(text + "\n")
         print(text)
         return 0
     runs = 60 if args.quick else args.runs
     t0 = time.perf_counter()
     # RRT* runs longer, so that "success at DeRRT*'s wall-clock time" is not cut short
-    rows = run_all(["RRT*"], runs, RRT_SAMPLES, "test", args.k, args.weight, args.jobs) + \
-        run_all(["DeRRT*/HMM"], runs, max(BUDGETS), "test", args.k, args.weight, args.jobs)
-    by = {p: [r for r in rows if r["planner"] == p] for p in ("RRT*", "DeRRT*/HMM")}
+    rows = run_all(["RRT*"], runs, RRT_SAMPLES, "test", SETTINGS, args.jobs) + \
+        run_all(list(MODELS), runs, max(BUDGETS), "test", SETTINGS, args.jobs)
+    by = {p: [r for r in rows if r["planner"] == p] for p in ("RRT*", *MODELS)}
     # valid moves and time per iteration at the table's budget: dedicated 600-sample runs
     n600 = min(runs, 100)
-    at600 = {p: run_all([p], n600, 600, "test", args.k, args.weight, args.jobs) for p in by}
+    at600 = {p: run_all([p], n600, 600, "test", SETTINGS, args.jobs) for p in by}
     suffix = "_quick" if args.quick else ""
     with open(RESULTS / f"narrow_passage{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -154,33 +166,33 @@ def main() -> int:
         w.writerows(rows)
 
     cmd = "python benchmarks/narrow_passage.py" + (" --quick" if args.quick else "")
-    # equal wall-clock time: RRT* gets the median time DeRRT* takes for 600 samples
-    hmm_t600 = statistics.median(float(r["time_s"]) for r in at600["DeRRT*/HMM"])
+    settings = ", ".join(f"{p}: k = {k}, classic weight = {w}" for p, (k, w) in SETTINGS.items())
     md = [f"## Table I: narrow passage, {runs} test runs at 600 samples\n",
-          f"Command: `{cmd}` (k = {args.k}, classic weight = {args.weight}); ± is the standard deviation "
-          "over 5 batches of runs.\n",
+          f"Command: `{cmd}` ({settings}); ± is the standard deviation over 5 batches of runs.\n",
           "| planner | success @600 samples (this run) | paper | valid-move fraction† | µs/iteration† |",
           "|---|---|---|---:|---:|"]
     for p, rs in by.items():
         vf = statistics.mean(r["valid_fraction"] for r in at600[p])
         md.append(f"| {p} | {summary(success_at(rs, 600))} | {PAPER[p]} | {vf:.3f} | "
                   f"{statistics.median(r['us_per_iteration'] for r in at600[p]):.0f} |")
-    md.append(f"| DeRRT*/GRU | (issue #4) | {PAPER['DeRRT*/GRU']} | | |")
     md.append(f"\n† mean / median over runs of exactly 600 samples on the first {n600} test instances.")
     md += ["\n### Success against the sample budget\n", "| samples | " + " | ".join(by) + " |",
            "|---:|" + "---:|" * len(by)]
     for b in BUDGETS:
         md.append(f"| {b} | " + " | ".join(f"{100 * success_at(rs, b).mean():.1f}%" for rs in by.values()) + " |")
-    md += [f"\n### Equal wall-clock time ({hmm_t600 * 1e3:.1f} ms: DeRRT*'s median time over its "
-           f"600-sample runs)\n",
-           "| planner | success within that time |", "|---|---:|"]
-    for p, rs in by.items():
-        md.append(f"| {p} | {summary(success_by_time(rs, hmm_t600))} |")
-    short = sum(1 for r in by["RRT*"] if not r["solved"] and float(r["time_s"]) < hmm_t600)
-    md.append(f"\n({short} of {runs} unsolved RRT* runs stopped before that time, at {RRT_SAMPLES} samples; "
-              "they count as failures.)")
+    # equal wall-clock time: RRT* gets the median time each DeRRT* takes for 600 samples
+    for model_planner in MODELS:
+        t600 = statistics.median(float(r["time_s"]) for r in at600[model_planner])
+        md += [f"\n### Equal wall-clock time with {model_planner} ({t600 * 1e3:.1f} ms: its median time over "
+               f"its 600-sample runs)\n",
+               "| planner | success within that time |", "|---|---:|"]
+        for p in ("RRT*", model_planner):
+            md.append(f"| {p} | {summary(success_by_time(by[p], t600))} |")
+        short = sum(1 for r in by["RRT*"] if not r["solved"] and float(r["time_s"]) < t600)
+        md.append(f"\n({short} of {runs} unsolved RRT* runs stopped before that time, at {RRT_SAMPLES} samples; "
+                  "they count as failures.)")
     heat = RESULTS / f"narrow_passage_heat{suffix}.png"
-    heat_map(heat, instance=0, runs=10 if args.quick else 40, k=args.k, weight=args.weight)
+    heat_map(heat, instance=0, runs=10 if args.quick else 40, settings=SETTINGS)
     md.append(f"\nTree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"

@@ -14,7 +14,7 @@ Quick start::
 from . import collision, envs
 from .envs import Scenario
 from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
-from .problem import PlanResult, Problem, Stats, Status
+from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
 from .steering import Steer
 from .traces import TraceSet, collect_traces
@@ -25,14 +25,15 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str):
-    # derrt.viz imports matplotlib; load it only when asked for
-    if name == "viz":
+    # derrt.viz imports matplotlib and derrt.models may import torch: load them when asked for
+    if name in ("viz", "models"):
         import importlib
 
-        return importlib.import_module(".viz", __name__)
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'derrt' has no attribute {name!r}")
 
 __all__ = [
+    "Checkpoint",
     "DerrtError",
     "InvalidInputError",
     "InvalidTypeError",
@@ -49,6 +50,7 @@ __all__ = [
     "collect_traces",
     "collision",
     "envs",
+    "models",
     "plan",
     "viz",
     "__version__",

@@ -31,6 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--samples", type=int, default=None, help="RRT* iterations per trace (default: the recipe's)")
     t.add_argument("--jobs", type=int, default=-1, help="parallel processes (joblib; default all cores)")
     t.add_argument("--save-traces", default=None, help="also save the traces (.npz)")
+    t.add_argument("--from-traces", default=None, help="train on these saved traces instead of collecting them")
     args = parser.parse_args(argv)
     try:
         if args.command == "train":
@@ -48,10 +49,14 @@ def _train(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     model, traces = train(args.name, args.out, n_traces=args.traces, samples=args.samples,
-                          n_jobs=args.jobs, traces_out=args.save_traces)
-    hist = model.monitor_.history
+                          n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces)
+    if hasattr(model, "monitor_"):
+        hist = model.monitor_.history
+        fit = f"EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}"
+    else:
+        fit = f"{len(model.history_)} epochs, best validation log-density {-model.best_val_nll_:.3f} per step"
     print(f"trained {args.name} on {len(traces)} traces ({sum(len(p) for p in traces.paths)} points) in "
-          f"{time.perf_counter() - t0:.1f}s; EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}")
+          f"{time.perf_counter() - t0:.1f}s; {fit}")
     return 0
 
 

@@ -91,6 +91,18 @@ def _check_landmarks(landmarks, dim: int) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Checkpoint:
+    """A run's state after ``samples`` iterations (``plan(..., checkpoints=...)``)."""
+
+    samples: int
+    cost: float                  # best solution cost so far; inf if none yet
+    valid_moves: int
+    rejected_moves: int
+    nodes: int
+    time_s: float
+
+
+@dataclass(frozen=True)
 class Stats:
     """Counters of one plan (OMPL benchmark fields where they apply)."""
 
@@ -104,6 +116,7 @@ class Stats:
     first_solution_time: float | None = None  # seconds into the loop when that happened
     state_checks: int = 0
     motion_checks: int = 0
+    checkpoints: tuple[Checkpoint, ...] = ()
 
     @property
     def valid_move_fraction(self) -> float:

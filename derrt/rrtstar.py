@@ -21,7 +21,7 @@ from . import _validate
 from .collision import CollisionChecker, make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
 from .neighbors import IncrementalKDTree
-from .problem import PlanResult, Problem, Stats, Status
+from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .steering import Steer
 from .tree import SearchTree
 
@@ -68,8 +68,13 @@ class PlannerConfig:
     k: int = 10                      # candidates per expansion (DeRRT* only)
     seed: int | None = None
     time_limit: float | None = None  # seconds; None: no limit
+    checkpoints: tuple[int, ...] = ()  # sample counts at which to record the best cost so far
 
     def __post_init__(self) -> None:
+        cps = tuple(_validate.integer("checkpoint", c, minimum=1) for c in self.checkpoints)
+        if list(cps) != sorted(set(cps)):
+            raise InvalidInputError(f"checkpoints must be strictly increasing, got {list(self.checkpoints)}")
+        object.__setattr__(self, "checkpoints", cps)
         _validate.integer("max_samples", self.max_samples, minimum=1)
         _validate.real("step_size", self.step_size, minimum=0.0, strict=True, allow_none=True)
         _validate.probability("goal_bias", self.goal_bias)
@@ -81,19 +86,21 @@ class PlannerConfig:
 def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: float | None = None,
          k: int = 10, goal_bias: float = 0.05, seed: int | None = None,
          time_limit: float | None = None, collision: str = "auto",
-         steer: Steer | None = None) -> PlanResult:
+         steer: Steer | None = None, checkpoints=()) -> PlanResult:
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
     ``max_samples`` counts iterations (one ``x_rand`` each). ``step_size`` defaults
     to the model's training step with a model, else 0.2x the world's diagonal.
     ``collision`` picks the backend ("auto", "vector" or "fcl", see
     :mod:`derrt.collision`); ``steer`` replaces the steering object outright.
-    Deterministic for a given ``seed``.
+    ``checkpoints`` (increasing sample counts) records the best solution cost and
+    the move counters as the run passes each one (``result.stats.checkpoints``), so
+    one run gives a whole cost-against-samples curve. Deterministic for a given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
     config = PlannerConfig(max_samples=max_samples, step_size=step_size, goal_bias=goal_bias,
-                           k=k, seed=seed, time_limit=time_limit)
+                           k=k, seed=seed, time_limit=time_limit, checkpoints=tuple(checkpoints))
     if steer is None:
         steer = Steer() if model is None else _model_steer(model, config.k)
     elif model is not None:
@@ -168,6 +175,9 @@ class RRTStar:
             first_solution, first_solution_time = 0, 0.0
         valid = rejected = samples = 0
         deadline = None if cfg.time_limit is None else time.perf_counter() + cfg.time_limit
+        record: list[Checkpoint] = []
+        pending = list(reversed(cfg.checkpoints))
+        next_checkpoint = pending.pop() if pending else -1
         t0 = time.perf_counter()
 
         while samples < cfg.max_samples:
@@ -178,6 +188,9 @@ class RRTStar:
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:
                     break
+                if samples == next_checkpoint:   # the state after `samples` iterations
+                    record.append(self._checkpoint(samples, goal_nodes, valid, rejected, t0))
+                    next_checkpoint = pending.pop() if pending else -1
                 samples += 1
                 i_near = lookahead.nearest(j)
                 x_new = steer.propose(tree, i_near, x_rands[j])
@@ -211,6 +224,9 @@ class RRTStar:
             break  # the deadline passed
 
         elapsed = time.perf_counter() - t0
+        if samples == next_checkpoint:
+            record.append(self._checkpoint(samples, goal_nodes, valid, rejected, t0))
+        self._checkpoints = tuple(record)
         if goal_nodes:
             ids = np.asarray(goal_nodes)
             end = int(ids[np.argmin(tree.costs[ids])])
@@ -219,6 +235,12 @@ class RRTStar:
             end, status = closest, Status.APPROXIMATE
         return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution,
                             first_solution_time)
+
+    def _checkpoint(self, samples: int, goal_nodes: list[int], valid: int, rejected: int,
+                    t0: float) -> Checkpoint:
+        costs = self.tree.costs
+        best = float(costs[np.asarray(goal_nodes)].min()) if goal_nodes else math.inf
+        return Checkpoint(samples, best, valid, rejected, self.tree.n, time.perf_counter() - t0)
 
     def _choose_parent(self, near: np.ndarray, dist: np.ndarray, i_near: int, d_near: float,
                        x_new: np.ndarray) -> tuple[int, float]:
@@ -285,7 +307,7 @@ class RRTStar:
                       collision_checks=c.checks, nodes=tree.n, time_s=elapsed,
                       first_solution_sample=first, first_solution_time=first_time,
                       state_checks=c.state_checks,
-                      motion_checks=c.motion_checks)
+                      motion_checks=c.motion_checks, checkpoints=getattr(self, "_checkpoints", ()))
         if end is None:
             path = np.empty((0, self.problem.dim))
             return PlanResult(status, path, math.inf, stats, tree.snapshot())

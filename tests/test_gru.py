@@ -252,3 +252,23 @@ def test_landmark_offsets_point_at_the_entrance_and_exit_in_steering_ranges():
     np.testing.assert_allclose(f[:, :6], plain)                          # the other features are unchanged
     with pytest.raises(derrt.InvalidInputError, match="offsets must be True or False"):
         Landmarks(offsets=1)
+
+
+def test_square_symmetries_match_the_patch_of_the_turned_world():
+    from shapely import affinity
+
+    from derrt.models.gru import _transform, square_symmetries
+
+    sc = bug_trap("train", 2)
+    obs = LocalPatch(21)
+    x, p = np.array([3.5, -6.5]), np.array([5.5, -4.5])            # cell centres
+    seq = obs.observe(sc.problem, x, p[None], 4.0)
+    syms = square_symmetries(21)
+    assert len({tuple(m.ravel()) for m, _ in syms}) == 8
+    for m, gather in syms:
+        turned = [affinity.affine_transform(g, [m[0, 0], m[0, 1], m[1, 0], m[1, 1], 0, 0])
+                  for g in sc.problem.world.obstacles]
+        world = derrt.World(sc.problem.world.bounds, turned)      # the frame is square about 0
+        problem = derrt.Problem(world, m @ sc.problem.start, m @ sc.problem.goal)
+        expected = LocalPatch(21).observe(problem, m @ x, (m @ p)[None], 4.0)
+        np.testing.assert_allclose(_transform(seq, m, gather), expected)

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 import derrt
 from derrt import Status
 from derrt.rrtstar import k_rrt, rewire_neighbors
-from derrt.steering import Steer
+from derrt.steering import ModelSteer, Steer
 
 from .helpers import assert_tree_consistent, assert_valid_solution, random_problem
 from .reference_rrtstar import reference_rrtstar
@@ -168,3 +168,33 @@ def test_a_run_is_a_prefix_of_a_longer_run():
     np.testing.assert_array_equal(long.tree.nodes[:n], short.tree.nodes)
     if short.solved:
         assert long.stats.first_solution_sample == short.stats.first_solution_sample
+
+
+@pytest.mark.parametrize("use_model", [False, True])
+def test_checkpoints_equal_shorter_runs_with_the_same_seed(use_model):
+    """A run is a prefix of any longer run, so its state at a checkpoint is that of a
+    run stopped there."""
+    from derrt.envs import bug_trap
+
+    sc = bug_trap("default")
+    model = derrt.models.pretrained("narrow_passage_hmm") if use_model else None
+    steer = ModelSteer(model, k=5) if use_model else None
+    budgets = (100, 700, 1500, 2000)
+    if use_model:   # the HMM sees the passage's corners; give the trap four stand-ins
+        corners = [(3, -3), (3, 3), (20, -3), (20, 3)]
+        problem = derrt.Problem(sc.problem.world, sc.problem.start, sc.problem.goal, goal_radius=2.0,
+                                landmarks=corners)
+        sc = derrt.Scenario(sc.name, problem, sc.step_size)
+    long = derrt.plan(sc.problem, max_samples=2000, seed=3, step_size=4.0, checkpoints=budgets,
+                      steer=steer)
+    assert [c.samples for c in long.stats.checkpoints] == list(budgets)
+    for c in long.stats.checkpoints:
+        steer = ModelSteer(model, k=5) if use_model else None
+        short = derrt.plan(sc.problem, max_samples=c.samples, seed=3, step_size=4.0, steer=steer)
+        assert c.cost == short.cost
+        assert (c.valid_moves, c.rejected_moves, c.nodes) == (short.stats.valid_moves,
+                                                              short.stats.rejected_moves, short.stats.nodes)
+    with pytest.raises(derrt.InvalidInputError, match="strictly increasing"):
+        derrt.plan(sc.problem, max_samples=10, checkpoints=(5, 5))
+    with pytest.raises(derrt.InvalidInputError, match="checkpoint must be >= 1"):
+        derrt.plan(sc.problem, max_samples=10, checkpoints=(0,))

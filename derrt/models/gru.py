@@ -48,15 +48,21 @@ _LOG_2PI = math.log(2.0 * math.pi)
 
 
 class PatchEncoder(nn.Module):
-    """Two 3x3 conv layers (32 and 64 channels), each with ReLU and 2x2 max pooling."""
+    """Two 3x3 conv layers (32 and 64 channels), each with ReLU and 2x2 max pooling.
+
+    Unpadded ("valid") convolutions: 21 -> 19 -> 9 -> 7 -> 3, half the arithmetic of
+    padded ones, which is what CPU training time is made of.
+    """
 
     def __init__(self, size: int, out: int) -> None:
         super().__init__()
         self.size = size
         self.conv = nn.Sequential(
-            nn.Conv2d(1, 32, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, 2),
-            nn.Conv2d(32, 64, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2, 2), nn.Flatten())
-        side = size // 2 // 2
+            nn.Conv2d(1, 32, 3), nn.ReLU(), nn.MaxPool2d(2, 2),
+            nn.Conv2d(32, 64, 3), nn.ReLU(), nn.MaxPool2d(2, 2), nn.Flatten())
+        side = ((size - 2) // 2 - 2) // 2
+        if side < 1:
+            raise InvalidInputError(f"a patch of {size} cells is too small for the CNN (at least 10)")
         self.fc = nn.Linear(64 * side * side, out)
 
     def forward(self, cells: torch.Tensor) -> torch.Tensor:
@@ -116,7 +122,12 @@ class GRUSteering:
     ``observer``: :class:`~derrt.observers.Landmarks` by default; a
     :class:`~derrt.observers.LocalPatch` observer adds the co-trained CNN. Training:
     Adam on padded minibatches (masked), gradient-norm clipping, ``val_fraction`` of
-    the traces held out for early stopping (``patience`` epochs), all seeded.
+    the traces held out for early stopping (``patience`` epochs), all seeded. With a
+    ``LocalPatch`` observer ``augment=True`` (the default) shows each training
+    sequence in one of the square's 8 symmetries (rotations by 90 degrees and
+    mirrors, steps and patches alike), drawn anew each epoch: a map's layout is
+    arbitrary, so the model should not prefer any direction, and the traces go 8x
+    further.
     """
 
     kind = "gru"
@@ -124,7 +135,7 @@ class GRUSteering:
     def __init__(self, observer: Observer | None = None, *, hidden: int = 32, layers: int = 2,
                  embed: int = 32, epochs: int = 200, batch_size: int = 32, lr: float = 3e-3,
                  weight_decay: float = 0.0, clip: float = 1.0, val_fraction: float = 0.1,
-                 patience: int = 15, seed: int = 0, progress: bool = False) -> None:
+                 patience: int = 15, augment: bool = True, seed: int = 0, progress: bool = False) -> None:
         from ..observers import Landmarks
 
         self.observer = observer if observer is not None else Landmarks()
@@ -132,7 +143,7 @@ class GRUSteering:
         self.epochs, self.batch_size, self.lr = epochs, batch_size, lr
         self.weight_decay, self.clip = weight_decay, clip
         self.val_fraction, self.patience = val_fraction, patience
-        self.seed, self.progress = seed, progress
+        self.augment, self.seed, self.progress = augment, seed, progress
 
     @property
     def feature_names(self) -> tuple[str, ...]:
@@ -204,13 +215,18 @@ class GRUSteering:
         net = self._new_net()
         opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
         best, best_state, stale, history = math.inf, None, 0, []
+        symmetries = square_symmetries(self.observer.size) \
+            if self.augment and isinstance(self.observer, LocalPatch) else None
         bar = tqdm(range(self.epochs), desc="GRU epochs", disable=not self.progress)
         for _ in bar:
             net.train()
             losses = []
             n_batches = max(1, math.ceil(len(train) / self.batch_size))
             for idx in np.array_split(rng.permutation(len(train)), n_batches):
-                loss = _nll(net, *_pad([train[i] for i in idx]))
+                batch = [train[i] for i in idx]
+                if symmetries is not None:
+                    batch = [_transform(s, *symmetries[g]) for s, g in zip(batch, rng.integers(0, 8, len(batch)))]
+                loss = _nll(net, *_pad(batch))
                 opt.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(net.parameters(), self.clip)
@@ -315,10 +331,9 @@ class NumpyStep:
 
     @staticmethod
     def _conv_relu_pool(x: np.ndarray, weight: tuple) -> np.ndarray:
-        """(H, W, C) -> 3x3 'same' conv, ReLU, 2x2 max pool -> (H//2, W//2, C')."""
-        h, w_, c = x.shape
-        padded = np.pad(x, ((1, 1), (1, 1), (0, 0)))
-        cols = np.lib.stride_tricks.sliding_window_view(padded, (3, 3), axis=(0, 1))   # (H, W, C, 3, 3)
+        """(H, W, C) -> 3x3 valid conv, ReLU, 2x2 max pool -> ((H-2)//2, (W-2)//2, C')."""
+        cols = np.lib.stride_tricks.sliding_window_view(x, (3, 3), axis=(0, 1))   # (H-2, W-2, C, 3, 3)
+        h, w_, c = cols.shape[:3]
         cols = cols.transpose(0, 1, 3, 4, 2).reshape(h * w_, 9 * c)
         y = np.maximum(cols @ weight[0] + weight[1], 0.0).reshape(h, w_, -1)
         h2, w2 = h // 2, w_ // 2
@@ -343,6 +358,30 @@ class NumpyStep:
         out[-HEAD:-2] = g[:2]
         out[-2:] = lo + (hi - lo) / (1.0 + np.exp(-g[2:]))
         return out
+
+
+def square_symmetries(size: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The 8 symmetries of the square as (M, gather): steps map to ``M @ step`` and a
+    flattened ``size x size`` patch to ``patch[gather]`` -- the patch the observer would
+    see at the same node of the world turned by M about it."""
+    h = size // 2
+    rot = np.array([[0, -1], [1, 0]])
+    mirror = np.array([[-1, 0], [0, 1]])
+    out = []
+    dy, dx = np.mgrid[-h:h + 1, -h:h + 1]                 # output offsets, row-major (row = y)
+    for flip in (False, True):
+        for k in range(4):
+            m = np.linalg.matrix_power(rot, k) @ (mirror if flip else np.eye(2, dtype=int))
+            src = m.T @ np.stack([dx.ravel(), dy.ravel()])    # where each output cell comes from
+            out.append((m.astype(float), (src[1] + h) * size + (src[0] + h)))
+    return out
+
+
+def _transform(seq: np.ndarray, m: np.ndarray, gather: np.ndarray) -> np.ndarray:
+    out = np.empty_like(seq)
+    out[:, :2] = seq[:, :2] @ m.T
+    out[:, 2:] = seq[:, 2:][:, gather]
+    return out
 
 
 def _pad(seqs: list[np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:

@@ -6,43 +6,79 @@ fits the model on them; the result is what ``derrt.models.pretrained(NAME)`` loa
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..exceptions import InvalidInputError
-from ..traces import collect_traces
+from ..traces import TraceSet, collect_traces
+
+
+def _hmm():
+    from .hmm import HMMSteering
+
+    return HMMSteering(n_states=3, seed=0)
+
+
+def _passage_gru():
+    from ..observers import Landmarks
+    from .gru import GRUSteering
+
+    return GRUSteering(Landmarks(offsets=True), seed=0)
+
+
+def _bug_trap_gru():
+    from ..observers import LocalPatch
+    from .gru import GRUSteering
+
+    return GRUSteering(LocalPatch(21), epochs=60, patience=8, seed=0)
 
 
 @dataclass(frozen=True)
 class Recipe:
     env: str
-    n_traces: int      # the paper used 200 sequences for the narrow passage
+    n_traces: int      # the paper: 200 sequences (narrow passage), 1,000 (bug trap)
     samples: int       # RRT* iterations per training instance (the paper: 10,000)
     description: str
-
-    def build(self):
-        from .hmm import HMMSteering
-
-        return HMMSteering(n_states=3, seed=0)
+    build: Callable[[], object]
 
 
 RECIPES = {
     "narrow_passage_hmm": Recipe("narrow_passage", 200, 10_000,
-                                 "3-state HMM, Landmarks observer, 200 RRT* traces of 10k iterations"),
+                                 "3-state HMM, Landmarks observer, 200 RRT* traces of 10k iterations", _hmm),
+    "narrow_passage_gru": Recipe("narrow_passage", 200, 10_000,
+                                 "GRU 2x32, Landmarks observer with offsets, the same 200 traces", _passage_gru),
+    "bug_trap_gru": Recipe("bug_trap", 1000, 10_000,
+                           "CNN-GRU 2x32 over 21x21 patches, 1,000 RRT* traces of 10k iterations", _bug_trap_gru),
 }
 
 
 def train(name: str, out: str | Path | None = None, *, n_traces: int | None = None,
-          samples: int | None = None, n_jobs: int = -1, progress: bool = True, traces_out=None):
-    """Retrain the shipped model ``name`` from scratch; save it to ``out`` (default: in the package)."""
+          samples: int | None = None, n_jobs: int = -1, progress: bool = True, traces_out=None,
+          traces_in=None):
+    """Retrain the shipped model ``name`` from scratch; save it to ``out`` (default: in the package).
+
+    ``traces_in`` reuses a trace file saved by an earlier run (``traces_out``) instead
+    of collecting the traces again; it must come from the recipe's environment's
+    training split.
+    """
     if name not in RECIPES:
         raise InvalidInputError(f"no training recipe {name!r}; recipes are {sorted(RECIPES)!r}")
     r = RECIPES[name]
-    traces = collect_traces(r.env, n_traces or r.n_traces, split="train", samples=samples or r.samples,
-                            seed=0, n_jobs=n_jobs, progress=progress)
+    if traces_in is not None:
+        traces = TraceSet.load(traces_in)
+        if traces.env != r.env or traces.split != "train":
+            raise InvalidInputError(f"{traces_in} holds {traces.env}/{traces.split} traces; "
+                                    f"{name} trains on {r.env}/train")
+    else:
+        traces = collect_traces(r.env, n_traces or r.n_traces, split="train", samples=samples or r.samples,
+                                seed=0, n_jobs=n_jobs, progress=progress)
     if traces_out:
         traces.save(traces_out)
-    model = r.build().fit(traces)
+    model = r.build()
+    if hasattr(model, "progress"):
+        model.progress = progress
+    model.fit(traces)
     if out is None:
         out = Path(__file__).resolve().parent / "pretrained" / f"{name}.npz"
     model.save(out)

@@ -1,0 +1,242 @@
+"""The bug trap: solution length and valid moves against samples, RRT* against DeRRT*/GRU.
+
+Protocol (docs/benchmarks.md has the figures):
+- test instances ``bug_trap("test", i)`` for i in 0..runs-1: the trap rotated and moved at
+  random, start in the chamber, goal outside; step size 4, goal radius 2, goal bias
+  0.05, point robot; planner seed i. The model is the shipped ``bug_trap_gru`` (a CNN-GRU
+  over 21x21 raster patches, trained on 1,000 RRT* traces of the *train* split only); its
+  k and classic weight were chosen on the val split (``--sweep``), never on test.
+- each run plans 10,000 iterations and records its best cost at the checkpoints
+  (``plan(..., checkpoints=...)``): a run is a prefix of any longer run with the same
+  seed, so that is exactly the cost a run stopped there would return.
+- length at a budget is the mean over the runs solved by then, with a 95% t-interval;
+  "both solved" compares on the runs solved by both planners.
+
+    python benchmarks/bug_trap.py            # 100 runs per planner (several minutes)
+    python benchmarks/bug_trap.py --quick    # 8 runs of 3,000 samples, about a minute
+    python benchmarks/bug_trap.py --sweep    # k and classic weight on the val split
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import derrt
+from derrt.collision import make_checker
+from derrt.envs import bug_trap
+from derrt.models import pretrained
+from derrt.steering import ModelSteer
+
+RESULTS = Path(__file__).resolve().parent / "results"
+BUDGETS = [500, 1000, 1500, 2000, 2700, 3000, 4000, 5000, 6000, 8000, 10000]
+PLANNERS = ("RRT*", "DeRRT*/GRU")
+#: DeRRT*/GRU's (k, classic weight), chosen on the val split (benchmarks/results/bug_trap_sweep.md)
+SETTINGS = (40, 0.2)
+_loaded: dict = {}
+
+
+def steer_for(planner: str, k: int, weight: float):
+    if planner == "RRT*":
+        return None
+    if "model" not in _loaded:
+        _loaded["model"] = pretrained("bug_trap_gru")
+    return ModelSteer(_loaded["model"], k=k, classic_weight=weight)
+
+
+def run_one(i: int, planner: str, budgets: list[int], split: str, k: int, weight: float,
+            scale: float = 1.0) -> dict:
+    sc = bug_trap(split, i, scale=scale)
+    r = derrt.plan(sc.problem, steer=steer_for(planner, k, weight), max_samples=budgets[-1], seed=i,
+                   step_size=sc.step_size, checkpoints=budgets)
+    s = r.stats
+    row = {"planner": planner, "instance": i, "split": split, "scale": scale, "solved": int(r.solved),
+           "first_solution_sample": "" if s.first_solution_sample is None else s.first_solution_sample,
+           "time_s": round(s.time_s, 4), "us_per_iteration": round(s.time_s / s.samples * 1e6, 2),
+           "nodes": s.nodes, "collision_checks": s.collision_checks}
+    for c in s.checkpoints:
+        row[f"cost@{c.samples}"] = round(c.cost, 4) if math.isfinite(c.cost) else ""
+        moves = c.valid_moves + c.rejected_moves
+        row[f"valid@{c.samples}"] = round(c.valid_moves / moves, 4) if moves else ""
+    return row
+
+
+def run_all(planners, runs: int, budgets: list[int], split: str, k: int, weight: float, n_jobs: int,
+            scale: float = 1.0) -> list[dict]:
+    from joblib import Parallel, delayed
+
+    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, budgets, split, k, weight, scale)
+                                   for p in planners for i in range(runs))
+
+
+def costs_at(rows: list[dict], b: int) -> np.ndarray:
+    """Per run: the best cost after ``b`` samples (inf if unsolved)."""
+    return np.array([float(r[f"cost@{b}"]) if r[f"cost@{b}"] != "" else math.inf for r in rows])
+
+
+def mean_ci(x: np.ndarray) -> tuple[float, float]:
+    """Mean and the half-width of its 95% t-interval (nan for fewer than 2 values)."""
+    from scipy import stats
+
+    x = x[np.isfinite(x)]
+    if len(x) < 2:
+        return (float(x.mean()) if len(x) else math.nan), math.nan
+    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def fmt(m: float, h: float) -> str:
+    return "—" if math.isnan(m) else f"{m:.2f} ± {h:.2f}"
+
+
+def leaked_traces(test_runs: int) -> tuple[int, int]:
+    """How many (training trace, test map) pairs where the trace solves the map: it starts
+    within a step of the test start, ends in its goal region and is collision-free there."""
+    path = RESULTS / "bug_trap_train_traces.npz"
+    if not path.exists():
+        return -1, 0
+    traces = derrt.TraceSet.load(path)
+    leaks = 0
+    for i in range(test_runs):
+        p = bug_trap("test", i).problem
+        checker = make_checker(p.world, 0.0)
+        for t in traces.paths:
+            if np.linalg.norm(t[0] - p.start) <= 4.0 and p.in_goal(t[-1][None])[0] \
+                    and checker.motions_valid(t[:-1], t[1:]).all():
+                leaks += 1
+    return leaks, len(traces) * test_runs
+
+
+def figures(by: dict, budgets: list[int], out: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4))
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(1, 2)
+    for p, rows in by.items():
+        m, h = zip(*(mean_ci(costs_at(rows, b)) for b in budgets))
+        m, h = np.array(m), np.array(h)
+        ax1.plot(budgets, m, marker="o", ms=3, label=p)
+        ax1.fill_between(budgets, m - h, m + h, alpha=0.25)
+        v = [mean_ci(np.array([float(r[f"valid@{b}"]) for r in rows])) for b in budgets]
+        vm, vh = np.array([a for a, _ in v]), np.array([c for _, c in v])
+        ax2.plot(budgets, vm, marker="o", ms=3, label=p)
+        ax2.fill_between(budgets, vm - vh, vm + vh, alpha=0.25)
+    ax1.set(xlabel="samples", ylabel="solution length (solved runs)", title="Bug trap: length, 95% CI")
+    ax2.set(xlabel="samples", ylabel="valid moves / moves", title="Proportion of valid moves, 95% CI", ylim=(0, 1))
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+
+
+def heat_map(out: Path, instance: int, runs: int, samples: int, k: int, weight: float) -> None:
+    from derrt.viz import draw_world, new_figure
+
+    sc = bug_trap("test", instance)
+    fig = new_figure(sc.problem, width=12)
+    fig.set_size_inches(12, 6.4)
+    for j, planner in enumerate(PLANNERS):
+        ax = fig.add_subplot(1, 2, j + 1)
+        pts = np.concatenate([derrt.plan(sc.problem, steer=steer_for(planner, k, weight), max_samples=samples,
+                                         seed=seed, step_size=sc.step_size).tree.nodes for seed in range(runs)])
+        (x0, x1), (y0, y1) = sc.problem.world.bounds
+        h, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[110, 110], range=[[x0, x1], [y0, y1]])
+        ax.imshow(np.log1p(h.T), origin="lower", extent=(x0, x1, y0, y1), cmap="magma", aspect="equal")
+        draw_world(ax, sc.problem)
+        ax.set_title(f"{planner}: tree density, {runs} runs x {samples} samples (log)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+
+
+def sweep(runs: int, n_jobs: int) -> str:
+    budgets = [2000, 4000]
+    lines = ["| k | classic weight | val success @2000 | val length @4000 (solved) | valid moves @4000 |",
+             "|---:|---:|---:|---:|---:|"]
+    configs = [(k, w) for k in (10, 40, 80) for w in (0.2, 0.5)]
+    for (k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [((1, 1.0), "RRT*")]:
+        rows = run_all([planner], runs, budgets, "val", k, w, n_jobs)
+        succ = float(np.isfinite(costs_at(rows, 2000)).mean())
+        vf = statistics.mean(float(r["valid@4000"]) for r in rows)
+        label = ("RRT*", "—") if planner == "RRT*" else (k, w)
+        lines.append(f"| {label[0]} | {label[1]} | {100 * succ:.0f}% | {fmt(*mean_ci(costs_at(rows, 4000)))} | "
+                     f"{vf:.3f} |")
+        print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="8 runs of 3,000 samples")
+    ap.add_argument("--runs", type=int, default=100)
+    ap.add_argument("--jobs", type=int, default=-1)
+    ap.add_argument("--sweep", action="store_true", help="sweep k and the classic weight on the val split")
+    args = ap.parse_args()
+    RESULTS.mkdir(exist_ok=True)
+    suffix = "_quick" if args.quick else ""
+    if args.sweep:
+        table = sweep(10 if args.quick else 40, args.jobs)
+        text = "## DeRRT*/GRU settings on the bug trap's val split\n\n" + table
+        (RESULTS / f"bug_trap_sweep{suffix}.md").write_text(text + "\n")
+        print(text)
+        return 0
+    t0 = time.perf_counter()
+    runs = 8 if args.quick else args.runs
+    budgets = [b for b in BUDGETS if b <= 3000] if args.quick else BUDGETS
+    k, w = SETTINGS
+    rows = run_all(PLANNERS, runs, budgets, "test", k, w, args.jobs)
+    by = {p: [r for r in rows if r["planner"] == p] for p in PLANNERS}
+    with open(RESULTS / f"bug_trap{suffix}.csv", "w", newline="") as f:
+        wr = csv.DictWriter(f, fieldnames=list(rows[0]))
+        wr.writeheader()
+        wr.writerows(rows)
+    cmd = "python benchmarks/bug_trap.py" + (" --quick" if args.quick else "")
+    md = [f"## Bug trap: {runs} test instances per planner, {budgets[-1]} samples each\n",
+          f"Command: `{cmd}` (DeRRT*/GRU: k = {k}, classic weight = {w}). Length: mean over the runs "
+          "solved by then ± the 95% t-interval's half-width.\n",
+          "| samples | " + " | ".join(f"{p} solved | {p} length" for p in PLANNERS)
+          + " | both solved: RRT* | both solved: DeRRT* | " + " | ".join(f"{p} valid moves" for p in PLANNERS)
+          + " |", "|---:|" + "---:|" * (2 * len(PLANNERS) + 2 + len(PLANNERS))]
+    for b in budgets:
+        c = {p: costs_at(by[p], b) for p in PLANNERS}
+        both = np.isfinite(c["RRT*"]) & np.isfinite(c["DeRRT*/GRU"])
+        cells = []
+        for p in PLANNERS:
+            cells += [f"{100 * np.isfinite(c[p]).mean():.0f}%", fmt(*mean_ci(c[p]))]
+        cells += [fmt(*mean_ci(c["RRT*"][both])), fmt(*mean_ci(c["DeRRT*/GRU"][both]))]
+        cells += [fmt(*mean_ci(np.array([float(r[f"valid@{b}"]) for r in by[p]]))) for p in PLANNERS]
+        md.append(f"| {b} | " + " | ".join(cells) + " |")
+    if not args.quick:
+        target = mean_ci(costs_at(by["RRT*"], 8000))[0]
+        hit = [b for b in budgets if mean_ci(costs_at(by["DeRRT*/GRU"], b))[0] <= target]
+        md.append(f"\nRRT* at 8,000 samples: mean length {target:.2f}. DeRRT*/GRU's mean length first reaches "
+                  f"it at {hit[0] if hit else 'none of the budgets up to ' + str(budgets[-1])} samples.")
+    us = {p: statistics.median(float(r["us_per_iteration"]) for r in by[p]) for p in PLANNERS}
+    md.append(f"\nTime per iteration over {budgets[-1]}-sample runs (median): RRT* {us['RRT*']:.0f} µs, "
+              f"DeRRT*/GRU {us['DeRRT*/GRU']:.0f} µs ({us['DeRRT*/GRU'] / us['RRT*']:.2f}x).")
+    leaks, pairs = leaked_traces(runs)
+    md.append("\nTraining traces that solve a test map (start within a step, end in the goal, collision-free): "
+              + (f"{leaks} of {pairs} pairs." if leaks >= 0 else "not checked (no saved traces)."))
+    fig = RESULTS / f"bug_trap_length{suffix}.png"
+    figures(by, budgets, fig)
+    md.append(f"\nLength and valid moves against samples: `{fig.relative_to(RESULTS.parent.parent)}`.")
+    heat = RESULTS / f"bug_trap_heat{suffix}.png"
+    heat_map(heat, 0, 3 if args.quick else 20, 2000 if args.quick else 4000, k, w)
+    md.append(f"Tree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")
+    md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
+    text = "\n".join(md) + "\n"
+    (RESULTS / f"bug_trap{suffix}.md").write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
