@@ -39,7 +39,7 @@ RRT_SAMPLES = 8000   # RRT* iterations per run: enough to outlast DeRRT*'s time 
 PAPER = {"RRT*": "3.83% (±1.68)", "DeRRT*/HMM": "24.02% (±3.74)", "DeRRT*/GRU": "47.67% (±4.38)"}
 MODELS = {"DeRRT*/HMM": "narrow_passage_hmm", "DeRRT*/GRU": "narrow_passage_gru"}
 #: (k, classic weight) per model, chosen on the val split (benchmarks/results/narrow_passage_sweep*.md)
-SETTINGS = {"DeRRT*/HMM": (80, 0.2), "DeRRT*/GRU": (80, 0.2)}
+SETTINGS = {"DeRRT*/HMM": (80, 0.2), "DeRRT*/GRU": (80, 0.0)}
 
 
 _loaded: dict = {}   # each process loads each shipped model once

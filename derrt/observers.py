@@ -121,7 +121,16 @@ class Landmarks:
         return out
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
-        return self.observe(problem, x_from, points, step_size)[:, :2]
+        if problem is not self._problem:
+            self._prepare(problem)
+        x = np.asarray(x_from, dtype=float)
+        step = (np.atleast_2d(np.asarray(points, dtype=float)) - x) @ self._frame / step_size
+        if x.ndim == 1:
+            if (x - self._entrance) @ self._frame[:, 1] >= 0:
+                step[:, 1] = -step[:, 1]
+        else:
+            step[:, 1] *= np.where((x - self._entrance) @ self._frame[:, 1] < 0, 1.0, -1.0)
+        return step
 
     def config(self) -> dict:
         return {"offsets": True} if self.offsets else {}

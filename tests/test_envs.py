@@ -41,3 +41,70 @@ def test_bad_split_or_seed():
         narrow_passage("holdout", 0)
     with pytest.raises(derrt.InvalidInputError, match="seed must be >= 0"):
         narrow_passage("train", -1)
+
+
+def _to_trap_frame(sc, pts):
+    """Undo an instance's rotation and translation (and scale)."""
+    m = sc.metadata
+    a = np.radians(m["angle_deg"])
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return (np.atleast_2d(pts) - m["shift"]) @ rot / m["scale"]
+
+
+def test_default_bug_trap_is_design_s_instance():
+    from derrt.envs import bug_trap
+
+    sc = bug_trap("default")
+    p = sc.problem
+    assert p.world.bounds.tolist() == [[-55, 55], [-55, 55]] and sc.step_size == 4.0
+    assert p.start.tolist() == [7.02, -12.0] and p.goal.tolist() == [-36.98, -10.0]
+    assert p.world.occupancy(1.0).shape == (110, 110)
+    checker = derrt.collision.make_checker(p.world, 0.0)
+    assert checker.states_valid(np.array([p.start, p.goal])).all()
+    # the walls: 3 thick around [-20, 20]^2, the frame 5 thick; the channel mouth is open
+    assert not checker.state_valid(np.array([-18.5, 0.0])) and not checker.state_valid(np.array([0.0, 18.5]))
+    assert not checker.state_valid(np.array([10.0, 4.5])) and not checker.state_valid(np.array([-52.0, 0.0]))
+    assert checker.state_valid(np.array([-16.5, 0.0])) and checker.state_valid(np.array([-21.0, 0.0]))
+    assert checker.motion_valid(np.array([0.0, 0.0]), np.array([30.0, 0.0]))
+    assert not checker.motion_valid(np.array([7.0, -12.0]), np.array([30.0, -12.0]))   # the pocket is closed
+
+
+@pytest.mark.parametrize("split", ["train", "test"])
+def test_bug_trap_instances_start_in_the_chamber_and_end_outside(split):
+    from derrt.envs import bug_trap
+
+    for seed in range(25):
+        sc = bug_trap(split, seed)
+        p = sc.problem
+        s, g = _to_trap_frame(sc, p.start)[0], _to_trap_frame(sc, p.goal)[0]
+        assert np.abs(s).max() <= 16.0 and not (s[0] > 2.0 and abs(s[1]) < 3.0)   # chamber, not channel
+        assert np.abs(g).max() >= 22.0                                            # outside, 2 clear
+        assert np.abs(p.goal).max() <= 48.0
+        checker = derrt.collision.make_checker(p.world, 0.0)
+        assert checker.states_valid(np.array([p.start, p.goal])).all()
+        trap = [o for o in p.world.obstacles if np.abs(np.array(o.bounds)).max() < 50]
+        assert max(np.abs(np.array(o.bounds)).max() for o in trap) < 50 - 6      # a way around it
+        mouth_in, mouth_out = sc.metadata["shift"] + _rotate(sc, [[0, 0], [30, 0]])
+        assert checker.motion_valid(mouth_in, mouth_out)                          # out through the channel
+
+
+def _rotate(sc, pts):
+    a = np.radians(sc.metadata["angle_deg"])
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return np.asarray(pts, float) @ rot.T
+
+
+def test_bug_trap_splits_scale_and_errors():
+    from derrt.envs import bug_trap
+
+    train = {tuple(bug_trap("train", s).problem.start) for s in range(100)}
+    test = {tuple(bug_trap("test", s).problem.start) for s in range(100)}
+    assert len(train) == 100 and not train & test
+    np.testing.assert_array_equal(bug_trap("test", 7).problem.goal, bug_trap("test", 7).problem.goal)
+    small = bug_trap("test", 7, scale=0.85)
+    s = _to_trap_frame(small, small.problem.start)[0]
+    assert np.abs(s).max() <= 17 and small.metadata["scale"] == 0.85
+    with pytest.raises(derrt.InvalidInputError, match="unknown split"):
+        bug_trap("holdout", 0)
+    with pytest.raises(derrt.InvalidInputError, match="scale must be <= 1.4"):
+        bug_trap("test", 0, scale=2.0)

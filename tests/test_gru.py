@@ -272,3 +272,15 @@ def test_square_symmetries_match_the_patch_of_the_turned_world():
         problem = derrt.Problem(world, m @ sc.problem.start, m @ sc.problem.goal)
         expected = LocalPatch(21).observe(problem, m @ x, (m @ p)[None], 4.0)
         np.testing.assert_allclose(_transform(seq, m, gather), expected)
+
+
+@given(st.integers(0, 50), st.floats(0, 60), st.floats(0, 30))
+def test_observer_steps_are_the_first_two_features(seed, x, y):
+    from derrt.observers import Landmarks
+
+    p = narrow_passage("test", seed).problem
+    pts = np.random.default_rng(seed).uniform((0, 0), (60, 30), (7, 2))
+    for obs in (Landmarks(), Landmarks(offsets=True), LocalPatch(21)):
+        for x_from in (np.array([x, y]), pts[::-1]):
+            np.testing.assert_allclose(obs.steps(p, x_from, pts, 6.0), obs.observe(p, x_from, pts, 6.0)[:, :2],
+                                       atol=1e-12)
