@@ -161,7 +161,7 @@ def sweep(runs: int, n_jobs: int) -> str:
     budgets = [2000, 4000]
     lines = ["| k | classic weight | val success @2000 | val length @4000 (solved) | valid moves @4000 |",
              "|---:|---:|---:|---:|---:|"]
-    configs = [(k, w) for k in (10, 40, 80) for w in (0.2, 0.5)]
+    configs = [(k, w) for k in (10, 20, 40, 80) for w in (0.0, 0.2, 0.5)]
     for (k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [((1, 1.0), "RRT*")]:
         rows = run_all([planner], runs, budgets, "val", k, w, n_jobs)
         succ = float(np.isfinite(costs_at(rows, 2000)).mean())
@@ -183,7 +183,7 @@ def main() -> int:
     RESULTS.mkdir(exist_ok=True)
     suffix = "_quick" if args.quick else ""
     if args.sweep:
-        table = sweep(10 if args.quick else 40, args.jobs)
+        table = sweep(10 if args.quick else 60, args.jobs)
         text = "## DeRRT*/GRU settings on the bug trap's val split\n\n" + table
         (RESULTS / f"bug_trap_sweep{suffix}.md").write_text(text + "\n")
         print(text)

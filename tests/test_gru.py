@@ -284,3 +284,38 @@ def test_observer_steps_are_the_first_two_features(seed, x, y):
         for x_from in (np.array([x, y]), pts[::-1]):
             np.testing.assert_allclose(obs.steps(p, x_from, pts, 6.0), obs.observe(p, x_from, pts, 6.0)[:, :2],
                                        atol=1e-12)
+
+
+def test_shipped_gru_models_load_and_plan():
+    from derrt.models import pretrained
+    from derrt.observers import Landmarks
+
+    assert {"narrow_passage_hmm", "narrow_passage_gru", "bug_trap_gru"} <= set(pretrained())
+    passage = pretrained("narrow_passage_gru")
+    assert isinstance(passage, GRUSteering) and isinstance(passage.observer, Landmarks)
+    assert passage.observer.offsets
+    sc = narrow_passage("test", 1)
+    r = derrt.plan(sc.problem, model=passage, k=20, max_samples=300, seed=0)
+    assert_tree_consistent(sc.problem, r.tree)
+    trap = pretrained("bug_trap_gru")
+    assert isinstance(trap.observer, LocalPatch) and trap.step_size_ == 4.0
+    for scale in (0.9, 1.1):                       # traps a little smaller or larger than the training ones
+        sc = bug_trap("test", 5, scale=scale)
+        r = derrt.plan(sc.problem, model=trap, k=20, max_samples=800, seed=1)
+        assert_tree_consistent(sc.problem, r.tree)
+        if r.solved:
+            assert_valid_solution(sc.problem, r)
+
+
+def test_derrt_train_retrains_a_gru_from_saved_traces(traces, tmp_path, capsys):
+    from derrt import cli
+
+    traces.save(tmp_path / "t.npz")
+    out = tmp_path / "gru.npz"
+    saved = str(tmp_path / "t.npz")
+    assert cli.main(["train", "narrow_passage_gru", "--from-traces", saved, "--out", str(out)]) == 0
+    assert "trained narrow_passage_gru on 6 traces" in capsys.readouterr().out
+    assert isinstance(load(out), GRUSteering)
+    assert cli.main(["train", "bug_trap_gru", "--from-traces", saved, "--out", str(out)]) == 2
+    assert "holds narrow_passage/train traces; bug_trap_gru trains on bug_trap/train" in capsys.readouterr().err
+    assert cli.main(["train", "nonesuch"]) == 2
