@@ -157,6 +157,55 @@ def heat_map(out: Path, instance: int, runs: int, samples: int, k: int, weight: 
     fig.savefig(out, dpi=100)
 
 
+def time_split(runs: int, samples: int, k: int, weight: float) -> str:
+    """Where DeRRT*/GRU's time goes: the steer (and the net's forward steps inside it)
+    against the rest of the iteration, over val runs in this process."""
+    model = pretrained("bug_trap_gru")
+    spent = {"propose": 0.0, "advance": 0.0}
+    calls = {"advance": 0}
+    step = model._step
+
+    def timed_step(state, obs):
+        t = time.perf_counter()
+        try:
+            return step(state, obs)
+        finally:
+            spent["advance"] += time.perf_counter() - t
+            calls["advance"] += 1
+
+    class TimedSteer(ModelSteer):
+        def propose(self, tree, i_near, x_rand):
+            t = time.perf_counter()
+            try:
+                return super().propose(tree, i_near, x_rand)
+            finally:
+                spent["propose"] += time.perf_counter() - t
+
+    model._step = timed_step
+    total = {"RRT*": 0.0, "DeRRT*/GRU": 0.0}
+    nodes = {"RRT*": 0, "DeRRT*/GRU": 0}
+    for i in range(runs):
+        sc = bug_trap("val", i)
+        for planner in total:
+            steer = None if planner == "RRT*" else TimedSteer(model, k=k, classic_weight=weight)
+            r = derrt.plan(sc.problem, steer=steer, max_samples=samples, seed=i, step_size=sc.step_size)
+            total[planner] += r.stats.time_s
+            nodes[planner] += r.stats.nodes
+    n = runs * samples
+    us = {p: 1e6 * t / n for p, t in total.items()}
+    prop, adv = 1e6 * spent["propose"] / n, 1e6 * spent["advance"] / n
+    return "\n".join([
+        f"| | µs per iteration ({runs} val runs x {samples} samples, one process) |", "|---|---:|",
+        f"| RRT* | {us['RRT*']:.0f} |",
+        f"| DeRRT*/GRU | {us['DeRRT*/GRU']:.0f} ({us['DeRRT*/GRU'] / us['RRT*']:.2f}x) |",
+        f"| of which the steer (`ModelSteer.propose`) | {prop:.0f} |",
+        f"| of which, inside it, the net's forward steps (`advance`, {calls['advance']} calls, "
+        f"{1e6 * spent['advance'] / max(calls['advance'], 1):.0f} µs each) | {adv:.0f} |",
+        f"| of which the rest: tree, neighbours, collision checks | {us['DeRRT*/GRU'] - prop:.0f} |",
+        f"| tree nodes at the end, RRT* / DeRRT*/GRU (mean) | {nodes['RRT*'] / runs:.0f} / "
+        f"{nodes['DeRRT*/GRU'] / runs:.0f} |"])
+
+
 def sweep(runs: int, n_jobs: int) -> str:
     budgets = [2000, 4000]
     lines = ["| k | classic weight | val success @2000 | val length @4000 (solved) | valid moves @4000 |",
@@ -179,9 +228,17 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--sweep", action="store_true", help="sweep k and the classic weight on the val split")
+    ap.add_argument("--time-split", action="store_true", help="where DeRRT*/GRU's time per iteration goes")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
     suffix = "_quick" if args.quick else ""
+    if args.time_split:
+        runs, samples = (3, 2000) if args.quick else (10, 10000)
+        text = "## Bug trap: where the time per iteration goes\n\nCommand: `python benchmarks/bug_trap.py " \
+            f"--time-split{' --quick' if args.quick else ''}`\n\n" + time_split(runs, samples, *SETTINGS)
+        (RESULTS / f"bug_trap_time{suffix}.md").write_text(text + "\n")
+        print(text)
+        return 0
     if args.sweep:
         table = sweep(10 if args.quick else 60, args.jobs)
         text = "## DeRRT*/GRU settings on the bug trap's val split\n\n" + table

@@ -43,9 +43,9 @@ def zigzag_traces(n=8, steps=8) -> TraceSet:
 
 @pytest.fixture(scope="module")
 def cnn_gru():
+    # no augmentation: a turned zigzag starts in any of four directions
     return GRUSteering(LocalPatch(21), hidden=16, epochs=150, patience=150, lr=1e-2, val_fraction=0.0,
-                       seed=0).fit(
-        zigzag_traces())
+                       augment=False, seed=0).fit(zigzag_traces())
 
 
 @given(st.floats(-1, 1), st.floats(-1, 1), st.floats(-2, 0.5), st.floats(-2, 0.5))
@@ -319,3 +319,12 @@ def test_derrt_train_retrains_a_gru_from_saved_traces(traces, tmp_path, capsys):
     assert cli.main(["train", "bug_trap_gru", "--from-traces", saved, "--out", str(out)]) == 2
     assert "holds narrow_passage/train traces; bug_trap_gru trains on bug_trap/train" in capsys.readouterr().err
     assert cli.main(["train", "nonesuch"]) == 2
+
+
+@pytest.mark.parametrize("kwargs, match", [({"hidden": 0}, "hidden must be >= 1"),
+                                           ({"lr": -1.0}, "lr must be > 0"),
+                                           ({"val_fraction": 1.0}, "val_fraction must be in"),
+                                           ({"layers": 1.5}, "layers")])
+def test_bad_gru_settings_are_clear_errors(kwargs, match):
+    with pytest.raises((derrt.InvalidInputError, derrt.InvalidTypeError), match=match):
+        GRUSteering(**kwargs)

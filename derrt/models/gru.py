@@ -136,8 +136,17 @@ class GRUSteering:
                  embed: int = 32, epochs: int = 200, batch_size: int = 32, lr: float = 3e-3,
                  weight_decay: float = 0.0, clip: float = 1.0, val_fraction: float = 0.1,
                  patience: int = 15, augment: bool = True, seed: int = 0, progress: bool = False) -> None:
+        from .. import _validate
         from ..observers import Landmarks
 
+        for name, v in (("hidden", hidden), ("layers", layers), ("embed", embed), ("epochs", epochs),
+                        ("batch_size", batch_size), ("patience", patience)):
+            _validate.integer(name, v, minimum=1)
+        _validate.real("lr", lr, minimum=0.0, strict=True)
+        _validate.real("clip", clip, minimum=0.0, strict=True)
+        _validate.real("weight_decay", weight_decay, minimum=0.0)
+        if not 0.0 <= _validate.real("val_fraction", val_fraction, minimum=0.0) < 1.0:
+            raise InvalidInputError(f"val_fraction must be in [0, 1), got {val_fraction}")
         self.observer = observer if observer is not None else Landmarks()
         self.hidden, self.layers, self.embed = hidden, layers, embed
         self.epochs, self.batch_size, self.lr = epochs, batch_size, lr
@@ -305,9 +314,15 @@ class NumpyStep:
         self.layers, self.hidden, self.patch = net.layers, net.hidden, net.patch
         if self.patch:
             c1, c2 = w["encoder.conv.0.weight"], w["encoder.conv.3.weight"]      # (32, 1, 3, 3), (64, 32, 3, 3)
-            self.conv1 = (c1.transpose(2, 3, 1, 0).reshape(-1, c1.shape[0]), w["encoder.conv.0.bias"])
-            self.conv2 = (c2.transpose(2, 3, 1, 0).reshape(-1, c2.shape[0]), w["encoder.conv.3.bias"])
+            # the CNN in float32 (as trained): half the time of float64 for its matrix products
+            f32 = np.float32
+            self.conv1 = (c1.transpose(2, 3, 1, 0).reshape(-1, c1.shape[0]).astype(f32),
+                          w["encoder.conv.0.bias"].astype(f32))
+            self.conv2 = (c2.transpose(2, 3, 1, 0).reshape(-1, c2.shape[0]).astype(f32),
+                          w["encoder.conv.3.bias"].astype(f32))
             self.fc = (w["encoder.fc.weight"].T, w["encoder.fc.bias"])
+            side = (self.patch - 2) // 2
+            self._cols = (self._im2col(self.patch, self.patch, 1), self._im2col(side, side, c1.shape[0]))
         self.embed = (w["embed.weight"].T, w["embed.bias"])
         self.gru = [(w[f"gru.weight_ih_l{i}"].T, w[f"gru.bias_ih_l{i}"], w[f"gru.weight_hh_l{i}"].T,
                      w[f"gru.bias_hh_l{i}"]) for i in range(self.layers)]
@@ -320,8 +335,9 @@ class NumpyStep:
         key = np.packbits(binary).tobytes() if np.array_equal(binary, cells) else None
         code = self._codes.get(key) if key is not None else None
         if code is None:
-            x = cells.reshape(self.patch, self.patch, 1)
-            x = self._conv_relu_pool(self._conv_relu_pool(x, self.conv1), self.conv2)
+            n = self.patch
+            x = self._conv_relu_pool(cells.astype(np.float32), (n, n, 1), 0)
+            x = self._conv_relu_pool(x.reshape(-1), (*x.shape[:2], x.shape[2]), 1)
             code = np.tanh(x.transpose(2, 0, 1).reshape(-1) @ self.fc[0] + self.fc[1])   # torch flattens (C, H, W)
             if key is not None:
                 if len(self._codes) >= self.CODE_CACHE:
@@ -330,13 +346,18 @@ class NumpyStep:
         return code
 
     @staticmethod
-    def _conv_relu_pool(x: np.ndarray, weight: tuple) -> np.ndarray:
-        """(H, W, C) -> 3x3 valid conv, ReLU, 2x2 max pool -> ((H-2)//2, (W-2)//2, C')."""
-        cols = np.lib.stride_tricks.sliding_window_view(x, (3, 3), axis=(0, 1))   # (H-2, W-2, C, 3, 3)
-        h, w_, c = cols.shape[:3]
-        cols = cols.transpose(0, 1, 3, 4, 2).reshape(h * w_, 9 * c)
-        y = np.maximum(cols @ weight[0] + weight[1], 0.0).reshape(h, w_, -1)
-        h2, w2 = h // 2, w_ // 2
+    def _im2col(h: int, w: int, c: int) -> np.ndarray:
+        """Gather indices turning a flattened (h, w, c) array into the (h-2)(w-2) x 9c
+        matrix of its 3x3 windows, columns in (row, column, channel) order."""
+        r, q, ky, kx, ch = np.ix_(np.arange(h - 2), np.arange(w - 2), np.arange(3), np.arange(3), np.arange(c))
+        return (((r + ky) * w + (q + kx)) * c + ch).reshape((h - 2) * (w - 2), 9 * c)
+
+    def _conv_relu_pool(self, x: np.ndarray, shape: tuple[int, int, int], layer: int) -> np.ndarray:
+        """A flattened (H, W, C) input -> 3x3 valid conv, ReLU, 2x2 max pool -> ((H-2)//2, (W-2)//2, C')."""
+        weight, bias = (self.conv1, self.conv2)[layer]
+        h, w, _ = shape
+        y = np.maximum(x[self._cols[layer]] @ weight + bias, 0.0).reshape(h - 2, w - 2, -1)
+        h2, w2 = (h - 2) // 2, (w - 2) // 2
         return y[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2, -1).max(axis=(1, 3))
 
     def __call__(self, state: np.ndarray, obs: np.ndarray) -> np.ndarray:
