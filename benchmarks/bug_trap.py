@@ -9,8 +9,13 @@ Protocol (docs/benchmarks.md has the figures):
 - each run plans 10,000 iterations and records its best cost at the checkpoints
   (``plan(..., checkpoints=...)``): a run is a prefix of any longer run with the same
   seed, so that is exactly the cost a run stopped there would return.
-- length at a budget is the mean over the runs solved by then, with a 95% t-interval;
-  "both solved" compares on the runs solved by both planners.
+- length at a budget is the mean over the runs solved by then, with a 95% t-interval.
+  Those means cover different runs for the two planners (the easy instances are
+  solved first), so the planners are compared *paired*: on the instances both have
+  solved by then, the mean of DeRRT*'s length minus RRT*'s, with a paired t-interval.
+- "DeRRT* reaches RRT*@8000" is decided on the same instances: the first budget b at
+  which, over the instances RRT* solved by 8,000 samples, DeRRT* has solved all of
+  them by b and its mean length there is at most RRT*'s mean at 8,000.
 
     python benchmarks/bug_trap.py            # 100 runs per planner (several minutes)
     python benchmarks/bug_trap.py --quick    # 8 runs of 3,000 samples, about a minute
@@ -250,7 +255,9 @@ def main() -> int:
     budgets = [b for b in BUDGETS if b <= 3000] if args.quick else BUDGETS
     k, w = SETTINGS
     rows = run_all(PLANNERS, runs, budgets, "test", k, w, args.jobs)
-    by = {p: [r for r in rows if r["planner"] == p] for p in PLANNERS}
+    # keyed and sorted by instance, so the two planners' lists pair up run for run
+    by = {p: sorted((r for r in rows if r["planner"] == p), key=lambda r: r["instance"]) for p in PLANNERS}
+    assert [r["instance"] for r in by["RRT*"]] == [r["instance"] for r in by["DeRRT*/GRU"]]
     with open(RESULTS / f"bug_trap{suffix}.csv", "w", newline="") as f:
         wr = csv.DictWriter(f, fieldnames=list(rows[0]))
         wr.writeheader()
@@ -260,7 +267,7 @@ def main() -> int:
           f"Command: `{cmd}` (DeRRT*/GRU: k = {k}, classic weight = {w}). Length: mean over the runs "
           "solved by then ± the 95% t-interval's half-width.\n",
           "| samples | " + " | ".join(f"{p} solved | {p} length" for p in PLANNERS)
-          + " | both solved: RRT* | both solved: DeRRT* | " + " | ".join(f"{p} valid moves" for p in PLANNERS)
+          + " | both solved | DeRRT* − RRT* length (paired) | " + " | ".join(f"{p} valid moves" for p in PLANNERS)
           + " |", "|---:|" + "---:|" * (2 * len(PLANNERS) + 2 + len(PLANNERS))]
     for b in budgets:
         c = {p: costs_at(by[p], b) for p in PLANNERS}
@@ -268,14 +275,22 @@ def main() -> int:
         cells = []
         for p in PLANNERS:
             cells += [f"{100 * np.isfinite(c[p]).mean():.0f}%", fmt(*mean_ci(c[p]))]
-        cells += [fmt(*mean_ci(c["RRT*"][both])), fmt(*mean_ci(c["DeRRT*/GRU"][both]))]
+        cells += [str(int(both.sum())), fmt(*mean_ci(c["DeRRT*/GRU"][both] - c["RRT*"][both]))]
         cells += [fmt(*mean_ci(np.array([float(r[f"valid@{b}"]) for r in by[p]]))) for p in PLANNERS]
         md.append(f"| {b} | " + " | ".join(cells) + " |")
     if not args.quick:
-        target = mean_ci(costs_at(by["RRT*"], 8000))[0]
-        hit = [b for b in budgets if mean_ci(costs_at(by["DeRRT*/GRU"], b))[0] <= target]
-        md.append(f"\nRRT* at 8,000 samples: mean length {target:.2f}. DeRRT*/GRU's mean length first reaches "
-                  f"it at {hit[0] if hit else 'none of the budgets up to ' + str(budgets[-1])} samples.")
+        rrt8000 = costs_at(by["RRT*"], 8000)
+        solved = np.isfinite(rrt8000)
+        target = float(rrt8000[solved].mean())
+        hit = [b for b in budgets if np.isfinite(costs_at(by["DeRRT*/GRU"], b)[solved]).all()
+               and costs_at(by["DeRRT*/GRU"], b)[solved].mean() <= target]
+        md.append(f"\nRRT* at 8,000 samples solved {int(solved.sum())} of {runs} instances, mean length "
+                  f"{target:.2f}. On those instances DeRRT*/GRU has solved all of them with a mean length at most "
+                  f"that from {hit[0] if hit else 'none of the budgets up to ' + str(budgets[-1])} samples on.")
+        for b in (2700, 4000, 8000):
+            d = costs_at(by["DeRRT*/GRU"], b)[solved]
+            md.append(f"- DeRRT*/GRU at {b} on those instances: {np.isfinite(d).sum()} solved, "
+                      f"mean length {fmt(*mean_ci(d))} (solved ones).")
     us = {p: statistics.median(float(r["us_per_iteration"]) for r in by[p]) for p in PLANNERS}
     md.append(f"\nTime per iteration over {budgets[-1]}-sample runs (median): RRT* {us['RRT*']:.0f} µs, "
               f"DeRRT*/GRU {us['DeRRT*/GRU']:.0f} µs ({us['DeRRT*/GRU'] / us['RRT*']:.2f}x).")

@@ -153,8 +153,9 @@ class LocalPatch:
         from . import _validate
 
         self.size = _validate.integer("size", size, minimum=1)
-        if self.size % 2 == 0:
-            raise InvalidInputError(f"size must be odd so the patch has a centre cell, got {size}")
+        if self.size % 2 == 0 or self.size < 11:
+            raise InvalidInputError(f"size must be odd (the patch has a centre cell) and at least 11 "
+                                    f"(the CNN pools it twice), got {size}")
         self.resolution = _validate.real("resolution", resolution, minimum=0.0, strict=True)
         self.feature_names = ("step_x", "step_y") + tuple(
             f"cell_{r}_{c}" for r in range(self.size) for c in range(self.size))

@@ -71,9 +71,16 @@ class PlannerConfig:
     checkpoints: tuple[int, ...] = ()  # sample counts at which to record the best cost so far
 
     def __post_init__(self) -> None:
-        cps = tuple(_validate.integer("checkpoint", c, minimum=1) for c in self.checkpoints)
+        try:
+            cps = tuple(self.checkpoints)
+        except TypeError:
+            raise InvalidTypeError(f"checkpoints must be a sequence of sample counts, got {self.checkpoints!r}") \
+                from None
+        cps = tuple(_validate.integer("checkpoint", c, minimum=1) for c in cps)
         if list(cps) != sorted(set(cps)):
-            raise InvalidInputError(f"checkpoints must be strictly increasing, got {list(self.checkpoints)}")
+            raise InvalidInputError(f"checkpoints must be strictly increasing, got {list(cps)}")
+        if cps and isinstance(self.max_samples, int) and cps[-1] > self.max_samples:
+            raise InvalidInputError(f"checkpoint {cps[-1]} is beyond max_samples={self.max_samples}")
         object.__setattr__(self, "checkpoints", cps)
         _validate.integer("max_samples", self.max_samples, minimum=1)
         _validate.real("step_size", self.step_size, minimum=0.0, strict=True, allow_none=True)
@@ -95,12 +102,13 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     :mod:`derrt.collision`); ``steer`` replaces the steering object outright.
     ``checkpoints`` (increasing sample counts) records the best solution cost and
     the move counters as the run passes each one (``result.stats.checkpoints``), so
-    one run gives a whole cost-against-samples curve. Deterministic for a given ``seed``.
+    one run gives a whole cost-against-samples curve (a run stopped by ``time_limit``
+    records only the checkpoints it reached). Deterministic for a given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
     config = PlannerConfig(max_samples=max_samples, step_size=step_size, goal_bias=goal_bias,
-                           k=k, seed=seed, time_limit=time_limit, checkpoints=tuple(checkpoints))
+                           k=k, seed=seed, time_limit=time_limit, checkpoints=checkpoints)
     if steer is None:
         steer = Steer() if model is None else _model_steer(model, config.k)
     elif model is not None:

@@ -91,13 +91,18 @@ class ModelSteer(Steer):
         super().bind(tree, step_size, rng, problem)
         self.rng = rng
         self.problem = problem
-        root = np.asarray(self.model.initial_state(problem), dtype=float)
+        import inspect
+
+        init = self.model.initial_state   # a model may observe the root in the planner's step
+        takes_step = "step_size" in inspect.signature(init).parameters
+        root = np.asarray(init(problem, step_size=step_size) if takes_step else init(problem), dtype=float)
         self.tree = tree
         self.states = np.empty((len(tree.costs), root.shape[0]))
         self.states[0] = root
         self.fresh = np.zeros(len(tree.costs), dtype=bool)   # states[i] is up to date
         self.fresh[0] = True
-        self.recomputed = 0  # states recomputed after a parent change (lazily)
+        self.recomputed = 0  # states computed lazily: after a parent change, or deferred by the model
+        self.deferred = 0    # new nodes whose model returned no next state (computed on first expansion)
         self.invalidated = 0  # states an eager update would have recomputed
         self._pending: tuple[int, np.ndarray, np.ndarray] | None = None
         self.scored = 0  # candidates scored (one model call per expansion)
@@ -157,6 +162,7 @@ class ModelSteer(Steer):
         if pending is not None and pending[0] == tree.parents[i] and np.array_equal(pending[1], tree.nodes[i]):
             if pending[2] is None:      # the model computes next states on demand
                 self.fresh[i] = False
+                self.deferred += 1
             else:
                 self.states[i] = pending[2]
                 self.fresh[i] = True

@@ -108,3 +108,5 @@ def test_bug_trap_splits_scale_and_errors():
         bug_trap("holdout", 0)
     with pytest.raises(derrt.InvalidInputError, match="scale must be <= 1.4"):
         bug_trap("test", 0, scale=2.0)
+    with pytest.raises(derrt.InvalidInputError, match="the default instance is the nominal trap"):
+        bug_trap("default", scale=0.9)

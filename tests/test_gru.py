@@ -102,8 +102,9 @@ def test_local_patch_reads_the_raster_around_each_point():
     np.testing.assert_allclose(f[:, :2], pts[:2] / 4.0)
     np.testing.assert_array_equal(f[0, 2:], grid[45:66, 45:66].ravel())
     np.testing.assert_allclose(obs.steps(sc.problem, np.zeros(2), pts[:2], 4.0), f[:, :2])
-    with pytest.raises(derrt.InvalidInputError, match="size must be odd"):
-        LocalPatch(20)
+    for bad in (20, 9):
+        with pytest.raises(derrt.InvalidInputError, match="size must be odd .* and at least 11"):
+            LocalPatch(bad)
 
 
 def test_a_tiny_cnn_gru_overfits_a_pattern_it_must_remember(cnn_gru):
@@ -324,7 +325,27 @@ def test_derrt_train_retrains_a_gru_from_saved_traces(traces, tmp_path, capsys):
 @pytest.mark.parametrize("kwargs, match", [({"hidden": 0}, "hidden must be >= 1"),
                                            ({"lr": -1.0}, "lr must be > 0"),
                                            ({"val_fraction": 1.0}, "val_fraction must be in"),
-                                           ({"layers": 1.5}, "layers")])
+                                           ({"layers": 1.5}, "layers"),
+                                           ({"observer": "landmarks"}, "observer must be a derrt observer"),
+                                           ({"augment": "yes"}, "augment must be True or False")])
 def test_bad_gru_settings_are_clear_errors(kwargs, match):
     with pytest.raises((derrt.InvalidInputError, derrt.InvalidTypeError), match=match):
         GRUSteering(**kwargs)
+
+
+def test_planning_states_equal_the_trained_nets_states_along_a_trace(traces):
+    """What the net was trained on (its forward over a trace's observations) is what
+    the planner computes (initial_state, then advance step by step)."""
+    from derrt.models.gru import _pad
+    from derrt.observers import Landmarks
+
+    model = GRUSteering(Landmarks(offsets=True), hidden=8, epochs=2, seed=1).fit(traces)
+    path, problem = traces.paths[0], traces.problem(0)
+    with torch.no_grad():
+        g, _ = model.net_(_pad(model.sequences(traces)[:1])[0])
+    s = model.initial_state(problem)
+    np.testing.assert_allclose(s[-4:], g[0, 0].numpy(), atol=1e-5)
+    for t in range(1, len(path)):
+        f = model.observer.observe(problem, path[t - 1], path[t][None], traces.step_size)[0]
+        s = model.advance(s, path[t - 1], path[t], f)
+        np.testing.assert_allclose(s[-4:], g[0, t].numpy(), atol=1e-5)

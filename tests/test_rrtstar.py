@@ -174,23 +174,18 @@ def test_a_run_is_a_prefix_of_a_longer_run():
 def test_checkpoints_equal_shorter_runs_with_the_same_seed(use_model):
     """A run is a prefix of any longer run, so its state at a checkpoint is that of a
     run stopped there."""
-    from derrt.envs import bug_trap
+    from derrt.envs import bug_trap, narrow_passage
 
-    sc = bug_trap("default")
     model = derrt.models.pretrained("narrow_passage_hmm") if use_model else None
-    steer = ModelSteer(model, k=5) if use_model else None
-    budgets = (100, 700, 1500, 2000)
-    if use_model:   # the HMM sees the passage's corners; give the trap four stand-ins
-        corners = [(3, -3), (3, 3), (20, -3), (20, 3)]
-        problem = derrt.Problem(sc.problem.world, sc.problem.start, sc.problem.goal, goal_radius=2.0,
-                                landmarks=corners)
-        sc = derrt.Scenario(sc.name, problem, sc.step_size)
-    long = derrt.plan(sc.problem, max_samples=2000, seed=3, step_size=4.0, checkpoints=budgets,
-                      steer=steer)
+    sc = narrow_passage("train", 3) if use_model else bug_trap("default")
+    budgets = (100, 300, 700, 1000) if use_model else (100, 700, 1500, 2000)
+    long = derrt.plan(sc.problem, max_samples=budgets[-1], seed=0, step_size=sc.step_size, checkpoints=budgets,
+                      steer=ModelSteer(model, k=5) if use_model else None)
     assert [c.samples for c in long.stats.checkpoints] == list(budgets)
+    assert math.isfinite(long.stats.checkpoints[-1].cost)        # solved by the end: costs are compared
     for c in long.stats.checkpoints:
         steer = ModelSteer(model, k=5) if use_model else None
-        short = derrt.plan(sc.problem, max_samples=c.samples, seed=3, step_size=4.0, steer=steer)
+        short = derrt.plan(sc.problem, max_samples=c.samples, seed=0, step_size=sc.step_size, steer=steer)
         assert c.cost == short.cost
         assert (c.valid_moves, c.rejected_moves, c.nodes) == (short.stats.valid_moves,
                                                               short.stats.rejected_moves, short.stats.nodes)
@@ -198,3 +193,7 @@ def test_checkpoints_equal_shorter_runs_with_the_same_seed(use_model):
         derrt.plan(sc.problem, max_samples=10, checkpoints=(5, 5))
     with pytest.raises(derrt.InvalidInputError, match="checkpoint must be >= 1"):
         derrt.plan(sc.problem, max_samples=10, checkpoints=(0,))
+    with pytest.raises(derrt.InvalidInputError, match="checkpoint 20 is beyond max_samples=10"):
+        derrt.plan(sc.problem, max_samples=10, checkpoints=(5, 20))
+    with pytest.raises(derrt.InvalidTypeError, match="checkpoints must be a sequence"):
+        derrt.plan(sc.problem, max_samples=10, checkpoints=10)

@@ -83,6 +83,9 @@ def bug_trap(split: str = "test", seed: int = 0, *, scale: float = 1.0) -> Scena
     if scale > 1.4:
         raise InvalidInputError(f"scale must be <= 1.4 for the trap to fit the frame, got {scale}")
     if split == "default":
+        _validate.integer("seed", seed, minimum=0)
+        if scale != 1.0:
+            raise InvalidInputError(f"the default instance is the nominal trap; scale must be 1.0, got {scale}")
         angle, shift = 0.0, (0.0, 0.0)
         start, goal = DEFAULT_START, DEFAULT_GOAL
     else:

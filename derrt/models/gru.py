@@ -36,7 +36,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..exceptions import InvalidInputError
+from .. import _validate
+from ..exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from ..observers import LocalPatch, Observer
 from .base import NotFittedError
 
@@ -62,7 +63,7 @@ class PatchEncoder(nn.Module):
             nn.Conv2d(32, 64, 3), nn.ReLU(), nn.MaxPool2d(2, 2), nn.Flatten())
         side = ((size - 2) // 2 - 2) // 2
         if side < 1:
-            raise InvalidInputError(f"a patch of {size} cells is too small for the CNN (at least 10)")
+            raise InvalidInputError(f"a patch of {size} cells is too small for the CNN (at least 11)")
         self.fc = nn.Linear(64 * side * side, out)
 
     def forward(self, cells: torch.Tensor) -> torch.Tensor:
@@ -136,7 +137,6 @@ class GRUSteering:
                  embed: int = 32, epochs: int = 200, batch_size: int = 32, lr: float = 3e-3,
                  weight_decay: float = 0.0, clip: float = 1.0, val_fraction: float = 0.1,
                  patience: int = 15, augment: bool = True, seed: int = 0, progress: bool = False) -> None:
-        from .. import _validate
         from ..observers import Landmarks
 
         for name, v in (("hidden", hidden), ("layers", layers), ("embed", embed), ("epochs", epochs),
@@ -147,7 +147,14 @@ class GRUSteering:
         _validate.real("weight_decay", weight_decay, minimum=0.0)
         if not 0.0 <= _validate.real("val_fraction", val_fraction, minimum=0.0) < 1.0:
             raise InvalidInputError(f"val_fraction must be in [0, 1), got {val_fraction}")
-        self.observer = observer if observer is not None else Landmarks()
+        _validate.integer("seed", seed, minimum=0)
+        for name, v in (("augment", augment), ("progress", progress)):
+            if not isinstance(v, bool):
+                raise InvalidTypeError(f"{name} must be True or False, got {v!r}")
+        observer = observer if observer is not None else Landmarks()
+        if not all(hasattr(observer, a) for a in ("observe", "steps", "feature_names", "name", "config")):
+            raise InvalidTypeError(f"observer must be a derrt observer (see derrt.observers), got {observer!r}")
+        self.observer = observer
         self.hidden, self.layers, self.embed = hidden, layers, embed
         self.epochs, self.batch_size, self.lr = epochs, batch_size, lr
         self.weight_decay, self.clip = weight_decay, clip
@@ -173,11 +180,12 @@ class GRUSteering:
     def state_size(self) -> int:
         return self.layers * self.hidden + HEAD
 
-    def initial_state(self, problem) -> np.ndarray:
-        """The state after observing the start (a zero step to the root)."""
+    def initial_state(self, problem, step_size: float | None = None) -> np.ndarray:
+        """The state after observing the start (a zero step to the root), in the planner's
+        ``step_size`` (default: the training step) like every later observation."""
         self._net()
         s = problem.start
-        features = self.observer.observe(problem, s, s[None], self.step_size_)[0]
+        features = self.observer.observe(problem, s, s[None], step_size or self.step_size_)[0]
         return self.advance(np.zeros(self.state_size), s, s, features)
 
     def observe_candidates(self, problem, x_from, candidates, step_size) -> np.ndarray:
@@ -218,7 +226,7 @@ class GRUSteering:
         torch.manual_seed(self.seed)
         rng = np.random.default_rng(self.seed)
         order = rng.permutation(len(seqs))
-        n_val = int(round(self.val_fraction * len(seqs))) if len(seqs) > 1 else 0
+        n_val = min(int(round(self.val_fraction * len(seqs))), len(seqs) - 1)   # keep one to train on
         val = [seqs[i] for i in order[:n_val]]
         train = [seqs[i] for i in order[n_val:]]
         net = self._new_net()
@@ -245,6 +253,9 @@ class GRUSteering:
             with torch.no_grad():
                 v = float(_nll(net, *_pad(val))) if val else float(np.mean(losses))
             history.append((float(np.mean(losses)), v))
+            if not np.isfinite(history[-1]).all():
+                raise DerrtError(f"GRU training diverged (non-finite loss in epoch {len(history)}); "
+                                 f"try a smaller lr than {self.lr}")
             bar.set_postfix(train=f"{history[-1][0]:.3f}", val=f"{v:.3f}")
             if v < best - 1e-4:
                 best, best_state, stale = v, copy.deepcopy(net.state_dict()), 0
@@ -293,7 +304,7 @@ class GRUSteering:
             state[k] = torch.as_tensor(v.astype(np.float32))
         net.load_state_dict(state)
         model._set_net(net)
-        model.step_size_ = float(hyper["step_size"])
+        model.step_size_ = _validate.real("step_size", hyper["step_size"], minimum=0.0, strict=True)
         return model
 
 

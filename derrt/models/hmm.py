@@ -144,5 +144,7 @@ class HMMSteering:
                 f"the model's emissions have {f} features but its observer {observer.name!r} "
                 f"gives {len(model.feature_names)} ({', '.join(model.feature_names)})")
         model._set_params(params)
-        model.step_size_ = float(hyper["step_size"])
+        from .. import _validate
+
+        model.step_size_ = _validate.real("step_size", hyper["step_size"], minimum=0.0, strict=True)
         return model
