@@ -183,13 +183,15 @@ class ModelSteer(Steer):
         while not self.fresh[i]:
             chain.append(i)
             i = int(tree.parents[i])
-        observer, problem, model = self.model.observer, self.problem, self.model
-        for j in reversed(chain):   # root side first
-            p = int(tree.parents[j])
-            x = tree.nodes[j]
-            features = observer.observe(problem, tree.nodes[p], x[None], self.step_size)[0]
-            self.states[j] = model.advance(self.states[p], tree.nodes[p], x, features)
-            self.fresh[j] = True
+        model = self.model
+        order = np.array(chain[::-1])                    # root side first
+        parents = tree.parents[order]
+        starts, ends = tree.nodes[parents], tree.nodes[order]
+        # the observations do not depend on the states: one observer call for the chain
+        features = model.observer.observe(self.problem, starts, ends, self.step_size)
+        for j, p, a, b, f in zip(order.tolist(), parents.tolist(), starts, ends, features):
+            self.states[j] = model.advance(self.states[p], a, b, f)
+        self.fresh[order] = True
         self.recomputed += len(chain)
         return self.states[chain[0]]
 
