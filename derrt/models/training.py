@@ -31,7 +31,7 @@ def _bug_trap_gru():
     from ..observers import LocalPatch
     from .gru import GRUSteering
 
-    return GRUSteering(LocalPatch(21), epochs=150, patience=10, seed=0)
+    return GRUSteering(LocalPatch(21), epochs=60, patience=8, seed=0)
 
 
 @dataclass(frozen=True)
