@@ -107,3 +107,17 @@ def assert_valid_solution(problem: derrt.Problem, result: derrt.PlanResult) -> N
 
 def line(a, b) -> LineString:
     return LineString([a, b])
+
+
+def state_from_root(model, problem, tree, i: int, step_size: float):
+    """Node ``i``'s model state recomputed from scratch along its root path (a reference
+    for the states a steer caches)."""
+    chain = [i]
+    while chain[-1] > 0:
+        chain.append(int(tree.parents[chain[-1]]))
+    s = model.initial_state(problem)
+    for a, b in zip(chain[::-1][:-1], chain[::-1][1:]):
+        f = model.observer.observe(problem, tree.nodes[a], tree.nodes[b][None], step_size)[0]
+        s = model.advance(s, tree.nodes[a], tree.nodes[b], f)
+    return s
+

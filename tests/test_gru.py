@@ -16,7 +16,7 @@ from derrt.observers import LocalPatch
 from derrt.steering import ModelSteer
 from derrt.traces import TraceSet, collect_traces
 
-from .helpers import assert_tree_consistent, assert_valid_solution
+from .helpers import assert_tree_consistent, assert_valid_solution, state_from_root
 
 
 @pytest.fixture(scope="module")
@@ -140,14 +140,7 @@ def test_cached_gru_states_equal_states_recomputed_from_the_root(gru, seed):
     tree = result.tree
     assert steer.scored > 0
     for i in range(len(tree)):
-        chain = [i]
-        while chain[-1] > 0:
-            chain.append(int(tree.parents[chain[-1]]))
-        s = gru.initial_state(sc.problem)
-        for a, b in zip(chain[::-1][:-1], chain[::-1][1:]):
-            f = gru.observer.observe(sc.problem, tree.nodes[a], tree.nodes[b][None], 6.0)[0]
-            s = gru.advance(s, tree.nodes[a], tree.nodes[b], f)
-        np.testing.assert_allclose(steer.state(i), s, atol=1e-6)
+        np.testing.assert_allclose(steer.state(i), state_from_root(gru, sc.problem, tree, i, 6.0), atol=1e-6)
     assert_tree_consistent(sc.problem, tree)
     if result.solved:
         assert_valid_solution(sc.problem, result)

@@ -12,7 +12,7 @@ from derrt.observers import Landmarks
 from derrt.steering import ModelSteer
 from derrt.traces import collect_traces
 
-from .helpers import assert_tree_consistent, assert_valid_solution
+from .helpers import assert_tree_consistent, assert_valid_solution, state_from_root
 
 
 @pytest.fixture(scope="module")
@@ -80,14 +80,7 @@ def test_cached_hmm_states_equal_states_recomputed_from_the_root(hmm, seed):
     result = derrt.plan(sc.problem, steer=steer, max_samples=600, seed=seed, step_size=6.0)
     tree = result.tree
     for i in range(len(tree)):
-        chain = [i]
-        while chain[-1] > 0:
-            chain.append(int(tree.parents[chain[-1]]))
-        s = hmm.initial_state(sc.problem)
-        for a, b in zip(chain[::-1][:-1], chain[::-1][1:]):
-            f = hmm.observer.observe(sc.problem, tree.nodes[a], tree.nodes[b][None], 6.0)[0]
-            s = hmm.advance(s, tree.nodes[a], tree.nodes[b], f)
-        np.testing.assert_allclose(steer.state(i), s, atol=1e-9)
+        np.testing.assert_allclose(steer.state(i), state_from_root(hmm, sc.problem, tree, i, 6.0), atol=1e-9)
     assert_tree_consistent(sc.problem, tree)
     if result.solved:
         assert_valid_solution(sc.problem, result)
