@@ -13,6 +13,7 @@ Quick start::
 
 from . import collision, envs
 from .envs import Scenario
+from .episodes import Episode, simulate
 from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
@@ -35,6 +36,7 @@ def __getattr__(name: str):
 __all__ = [
     "Checkpoint",
     "DerrtError",
+    "Episode",
     "InvalidInputError",
     "InvalidTypeError",
     "PlanResult",
@@ -52,6 +54,7 @@ __all__ = [
     "envs",
     "models",
     "plan",
+    "simulate",
     "viz",
     "__version__",
 ]

@@ -1,0 +1,104 @@
+"""The multi-agent roundabout (issue #5): swap sides of a central obstacle among moving agents.
+
+A 100x100 map with a disc obstacle placed at random near the centre. ``n_agents``
+other agents -- discs -- circle it counter-clockwise, each at its own radius and
+speed, and drift a little over time: their angular speed and orbit radius follow
+small bounded random walks (they never turn clockwise). The robot, a disc too, starts
+on one side of the obstacle and must reach the diametrically opposite point (a
+position swap through the traffic) within ``time_limit`` steps.
+
+Agents' motions are fixed in advance (``tracks``: positions at every time step, one
+step apart in time; between steps each agent moves on the straight segment), so an
+episode is reproducible and the same instance can be replayed for every planner.
+Train, test and val instances come from disjoint seed streams.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from shapely.geometry import Point
+
+from .. import _validate
+from ..problem import Problem
+from ..world import World
+from .narrow_passage import split_rng
+
+SIZE = 100.0
+ROBOT_RADIUS = 1.0
+AGENT_RADIUS = 1.5
+GOAL_RADIUS = 2.0
+ROBOT_SPEED = 2.0        # the most the robot moves per time step
+STEP_SIZE = 6.0          # the planner's steering range when replanning
+TIME_LIMIT = 120         # time steps per episode
+
+
+@dataclass(frozen=True)
+class Roundabout:
+    """One instance: the static problem, the agents' tracks and the episode's rules."""
+
+    name: str
+    problem: Problem                 # map + central obstacle, start, goal, robot radius
+    centre: np.ndarray               # the obstacle's centre (2,)
+    obstacle_radius: float
+    tracks: np.ndarray               # (time_limit + 1, n_agents, 2) agent positions per step
+    agent_radius: float = AGENT_RADIUS
+    robot_speed: float = ROBOT_SPEED
+    step_size: float = STEP_SIZE
+    metadata: dict | None = None
+
+    @property
+    def n_agents(self) -> int:
+        return self.tracks.shape[1]
+
+    @property
+    def time_limit(self) -> int:
+        return self.tracks.shape[0] - 1
+
+    def velocities(self, t: int) -> np.ndarray:
+        """(n_agents, 2): each agent's displacement over the step from t to t + 1."""
+        t = min(t, self.time_limit - 1)
+        return self.tracks[t + 1] - self.tracks[t]
+
+
+def roundabout(n_agents: int = 4, split: str = "test", seed: int = 0, *,
+               time_limit: int = TIME_LIMIT) -> Roundabout:
+    """One roundabout instance with ``n_agents`` other agents."""
+    n_agents = _validate.integer("n_agents", n_agents, minimum=0)
+    time_limit = _validate.integer("time_limit", time_limit, minimum=1)
+    rng = split_rng(split, seed)
+    centre = np.array([SIZE / 2, SIZE / 2]) + rng.uniform(-8.0, 8.0, 2)
+    r_obs = float(rng.uniform(8.0, 12.0))
+    world = World([(0.0, SIZE), (0.0, SIZE)], [Point(*centre).buffer(r_obs, 64)])
+    # the robot swaps sides: start and goal diametrically opposite, well clear of the obstacle
+    phi = float(rng.uniform(0.0, 2.0 * np.pi))
+    d = float(rng.uniform(r_obs + 14.0, r_obs + 22.0))
+    way = np.array([np.cos(phi), np.sin(phi)])
+    start, goal = centre - d * way, centre + d * way
+    problem = Problem(world, start, goal, goal_radius=GOAL_RADIUS, robot_radius=ROBOT_RADIUS)
+    tracks = _agent_tracks(rng, n_agents, centre, r_obs, time_limit, start)
+    meta = {"split": split, "seed": seed, "n_agents": n_agents}
+    return Roundabout(f"roundabout/{n_agents}/{split}/{seed}", problem, centre, r_obs, tracks, metadata=meta)
+
+
+def _agent_tracks(rng: np.random.Generator, n: int, centre: np.ndarray, r_obs: float, steps: int,
+                  start: np.ndarray) -> np.ndarray:
+    """Counter-clockwise orbits with bounded random drift of angular speed and radius;
+    no agent starts within 8 units of the robot."""
+    r_min, r_max = r_obs + AGENT_RADIUS + 2.0, r_obs + 28.0
+    radius = rng.uniform(r_min + 1.0, r_max - 1.0, n)
+    angle = rng.uniform(0.0, 2.0 * np.pi, n)
+    for i in range(n):
+        while np.hypot(*(centre + radius[i] * np.array([np.cos(angle[i]), np.sin(angle[i])]) - start)) < 8.0:
+            angle[i] = rng.uniform(0.0, 2.0 * np.pi)
+    speed = rng.uniform(0.6, 1.6, n)                  # units per step along the orbit
+    omega = speed / radius
+    out = np.empty((steps + 1, n, 2))
+    for t in range(steps + 1):
+        out[t] = centre + radius[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+        # drift: angular speed stays positive (counter-clockwise) and within 0.5-1.5x its start
+        omega = np.clip(omega * np.exp(rng.normal(0.0, 0.05, n)), 0.5 * speed / radius, 1.5 * speed / radius)
+        radius = np.clip(radius + rng.normal(0.0, 0.15, n), r_min, r_max)
+        angle = angle + omega
+    return out

@@ -1,0 +1,116 @@
+"""Planning among moving agents: replan every time step, move one bounded step (issue #5).
+
+``simulate(scenario)`` runs one episode of a :class:`derrt.envs.roundabout.Roundabout`.
+At every time step the robot plans from where it is with ``samples_per_step``
+samples, seeing the other agents as a *static snapshot* (discs at their current
+positions, as the plain RRT* baseline of the paper does), and moves at most
+``scenario.robot_speed`` along the plan. Between two time steps the robot and every
+agent move on straight segments; a collision is any overlap at any instant of that
+motion (:func:`swept_contact`), not only at the end points, and touching the static
+obstacle is checked by the collision checker on the robot's motion.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from shapely.geometry import Point
+
+from . import _validate
+from .collision import make_checker
+from .exceptions import InvalidTypeError
+from .problem import Problem, Status
+from .rrtstar import plan
+from .world import World
+
+
+@dataclass(frozen=True)
+class Episode:
+    """How one episode ended (``outcome``: "success", "collision" or "timeout")."""
+
+    outcome: str
+    path: np.ndarray            # (steps + 1, 2): the robot's position at every time step
+    steps: int                  # time steps taken
+    planning_time_s: float      # wall-clock time spent planning, all steps
+    collided_with: str | None = None   # "obstacle" or "agent i"
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "success"
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.path, axis=0), axis=1).sum())
+
+
+def swept_contact(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray, distance: float) -> np.ndarray:
+    """Whether a point moving p0 -> p1 and points moving q0[i] -> q1[i], over the same
+    time interval and at constant velocities, come closer than ``distance``.
+
+    The gap is d(s) = d0 + s (d1 - d0), s in [0, 1], with d = p - q; its minimum is at
+    the clipped stationary point of |d(s)|^2. Returns (n,) bools.
+    """
+    d0 = np.asarray(p0, float) - np.atleast_2d(q0)
+    dv = (np.asarray(p1, float) - np.atleast_2d(q1)) - d0
+    a = np.einsum("ij,ij->i", dv, dv)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(a > 0, -np.einsum("ij,ij->i", d0, dv) / a, 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    gap = d0 + s[:, None] * dv
+    return np.einsum("ij,ij->i", gap, gap) < distance * distance
+
+
+def advance_along(path: np.ndarray, distance: float) -> np.ndarray:
+    """The point ``distance`` along the polyline ``path`` from its start (its end if shorter)."""
+    for a, b in zip(path[:-1], path[1:]):
+        seg = float(np.linalg.norm(b - a))
+        if seg >= distance:
+            return a + (b - a) * (distance / seg) if seg > 0 else a.copy()
+        distance -= seg
+    return path[-1].copy()
+
+
+def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int = 10) -> Episode:
+    """Run one episode: replan with ``samples_per_step`` samples at every time step.
+
+    ``model`` (optional) steers each replanning with DeRRT* (``plan(model=...)``);
+    without it the robot replans with RRT*. Deterministic for a given ``seed``.
+    """
+    from .envs.roundabout import Roundabout
+
+    if not isinstance(scenario, Roundabout):
+        raise InvalidTypeError(
+            f"scenario must be a derrt.envs.roundabout.Roundabout, got {type(scenario).__name__}")
+    samples_per_step = _validate.integer("samples_per_step", samples_per_step, minimum=1)
+    seed = _validate.integer("seed", seed, minimum=0)
+    p = scenario.problem
+    static = make_checker(p.world, p.robot_radius)
+    reach = p.robot_radius + scenario.agent_radius
+    x = p.start.copy()
+    path = [x.copy()]
+    spent = 0.0
+    for t in range(scenario.time_limit):
+        agents = scenario.tracks[t]
+        snapshot = World(p.world.bounds, list(p.world.obstacles)
+                         + [Point(*a).buffer(scenario.agent_radius, 16) for a in agents])
+        t0 = time.perf_counter()
+        result = plan(Problem(snapshot, x, p.goal, goal_radius=p.goal_radius, robot_radius=p.robot_radius),
+                      model=model, max_samples=samples_per_step, step_size=scenario.step_size, k=k,
+                      seed=seed * 100_003 + t)
+        spent += time.perf_counter() - t0
+        if result.status in (Status.INVALID_START, Status.INVALID_GOAL) or len(result.path) < 2:
+            x_next = x.copy()          # nowhere to go in this snapshot: wait
+        else:
+            x_next = advance_along(result.path, scenario.robot_speed)
+        if not static.motion_valid(x, x_next):
+            return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle")
+        hit = swept_contact(x, x_next, agents, scenario.tracks[t + 1], reach)
+        if hit.any():
+            return Episode("collision", np.array(path + [x_next]), t + 1, spent, f"agent {int(hit.argmax())}")
+        x = x_next
+        path.append(x.copy())
+        if p.in_goal(x[None])[0]:
+            return Episode("success", np.array(path), t + 1, spent)
+    return Episode("timeout", np.array(path), scenario.time_limit, spent)
