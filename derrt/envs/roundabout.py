@@ -11,6 +11,14 @@ Agents' motions are fixed in advance (``tracks``: positions at every time step, 
 step apart in time; between steps each agent moves on the straight segment), so an
 episode is reproducible and the same instance can be replayed for every planner.
 Train, test and val instances come from disjoint seed streams.
+
+Calibration, on plain RRT* alone and on val seeds 1000-1023 only (24 episodes per
+agent count, 100 samples per replanning step): the agents' radius (2.5), speeds
+(1.0-2.5 units per step) and orbit band (within 20 of the obstacle) were picked
+among four settings so that RRT*'s success, 0.71 / 0.42 / 0.33 / 0.21 for 2 / 4 / 6 / 8
+agents, lies near the paper's 0.82 / 0.68 / 0.22 / 0.26. The first setting tried
+(radius 1.5, speeds 0.6-1.6, band 28) gave 0.96 / 0.96 / 0.75 / 0.58, far easier
+than the paper's roundabout.
 """
 
 from __future__ import annotations
@@ -27,11 +35,13 @@ from .narrow_passage import split_rng
 
 SIZE = 100.0
 ROBOT_RADIUS = 1.0
-AGENT_RADIUS = 1.5
+AGENT_RADIUS = 2.5
 GOAL_RADIUS = 2.0
 ROBOT_SPEED = 2.0        # the most the robot moves per time step
 STEP_SIZE = 6.0          # the planner's steering range when replanning
 TIME_LIMIT = 120         # time steps per episode
+SPEED = (1.0, 2.5)       # agents' speeds along their orbits, units per step
+BAND = 20.0              # agents' orbits lie within this of the obstacle's edge
 
 
 @dataclass(frozen=True)
@@ -79,20 +89,21 @@ def roundabout(n_agents: int = 4, split: str = "test", seed: int = 0, *,
     problem = Problem(world, start, goal, goal_radius=GOAL_RADIUS, robot_radius=ROBOT_RADIUS)
     tracks = _agent_tracks(rng, n_agents, centre, r_obs, time_limit, start)
     meta = {"split": split, "seed": seed, "n_agents": n_agents}
-    return Roundabout(f"roundabout/{n_agents}/{split}/{seed}", problem, centre, r_obs, tracks, metadata=meta)
+    return Roundabout(f"roundabout/{n_agents}/{split}/{seed}", problem, centre, r_obs, tracks,
+                      agent_radius=AGENT_RADIUS, metadata=meta)
 
 
 def _agent_tracks(rng: np.random.Generator, n: int, centre: np.ndarray, r_obs: float, steps: int,
                   start: np.ndarray) -> np.ndarray:
     """Counter-clockwise orbits with bounded random drift of angular speed and radius;
     no agent starts within 8 units of the robot."""
-    r_min, r_max = r_obs + AGENT_RADIUS + 2.0, r_obs + 28.0
+    r_min, r_max = r_obs + AGENT_RADIUS + 2.0, r_obs + BAND
     radius = rng.uniform(r_min + 1.0, r_max - 1.0, n)
     angle = rng.uniform(0.0, 2.0 * np.pi, n)
     for i in range(n):
         while np.hypot(*(centre + radius[i] * np.array([np.cos(angle[i]), np.sin(angle[i])]) - start)) < 8.0:
             angle[i] = rng.uniform(0.0, 2.0 * np.pi)
-    speed = rng.uniform(0.6, 1.6, n)                  # units per step along the orbit
+    speed = rng.uniform(*SPEED, n)                    # units per step along the orbit
     omega = speed / radius
     out = np.empty((steps + 1, n, 2))
     for t in range(steps + 1):
