@@ -55,8 +55,8 @@ class Landmarks:
     With ``offsets=True`` four more features give the way from p to the entrance's
     and the exit's midpoints in the frame, in steering ranges, squashed to the unit
     disc when farther than one range (``to_entrance_along``,
-    ``to_entrance_toward_axis``, ``to_exit_along``, ``to_exit_toward_axis``). A model that *proposes* the next step
-    (:class:`~derrt.models.GRUSteering`) needs them: to aim a step into a channel a
+    ``to_entrance_toward_axis``, ``to_exit_along``, ``to_exit_toward_axis``). A model
+    that *proposes* the next step (:class:`~derrt.models.GRUSteering`) needs them: to aim a step into a channel a
     fraction of a range wide it must know the entrance's offset in the units of the
     step, which positions over the map's diagonal do not give on a map of another
     size. (The HMM scores where each candidate lands and does not.)
@@ -100,14 +100,9 @@ class Landmarks:
         if problem is not self._problem:
             self._prepare(problem)
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        x = np.asarray(x_from, dtype=float)
         out = np.empty((len(p), len(self.feature_names)))
         local = (p - self._entrance) @ self._frame                        # (m, 2): along, across
-        across = (x - self._entrance) @ self._frame[:, 1]                 # x's side of the axis
-        side = (-1.0 if across < 0 else 1.0) if x.ndim == 1 else np.where(across < 0, -1.0, 1.0)
-        step = (p - x) @ self._frame / step_size
-        out[:, 0] = step[:, 0]
-        out[:, 1] = -side * step[:, 1]
+        out[:, :2] = self.steps(problem, x_from, p, step_size)
         out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / self._diagonal
         edge = self._normals @ p.T + self._offsets                        # (4, m)
         out[:, 3] = (edge.min(axis=0) >= 0) | (edge.max(axis=0) <= 0)
@@ -125,6 +120,7 @@ class Landmarks:
             self._prepare(problem)
         x = np.asarray(x_from, dtype=float)
         step = (np.atleast_2d(np.asarray(points, dtype=float)) - x) @ self._frame / step_size
+        # the across component is measured toward the axis from x's side
         if x.ndim == 1:
             if (x - self._entrance) @ self._frame[:, 1] >= 0:
                 step[:, 1] = -step[:, 1]

@@ -71,6 +71,7 @@ class PlannerConfig:
     checkpoints: tuple[int, ...] = ()  # sample counts at which to record the best cost so far
 
     def __post_init__(self) -> None:
+        _validate.integer("max_samples", self.max_samples, minimum=1)
         try:
             cps = tuple(self.checkpoints)
         except TypeError:
@@ -79,10 +80,9 @@ class PlannerConfig:
         cps = tuple(_validate.integer("checkpoint", c, minimum=1) for c in cps)
         if list(cps) != sorted(set(cps)):
             raise InvalidInputError(f"checkpoints must be strictly increasing, got {list(cps)}")
-        if cps and isinstance(self.max_samples, int) and cps[-1] > self.max_samples:
+        if cps and cps[-1] > self.max_samples:
             raise InvalidInputError(f"checkpoint {cps[-1]} is beyond max_samples={self.max_samples}")
         object.__setattr__(self, "checkpoints", cps)
-        _validate.integer("max_samples", self.max_samples, minimum=1)
         _validate.real("step_size", self.step_size, minimum=0.0, strict=True, allow_none=True)
         _validate.probability("goal_bias", self.goal_bias)
         _validate.integer("k", self.k, minimum=1)
@@ -234,7 +234,6 @@ class RRTStar:
         elapsed = time.perf_counter() - t0
         if samples == next_checkpoint:
             record.append(self._checkpoint(samples, goal_nodes, valid, rejected, t0))
-        self._checkpoints = tuple(record)
         if goal_nodes:
             ids = np.asarray(goal_nodes)
             end = int(ids[np.argmin(tree.costs[ids])])
@@ -242,7 +241,7 @@ class RRTStar:
         else:
             end, status = closest, Status.APPROXIMATE
         return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution,
-                            first_solution_time)
+                            first_solution_time, tuple(record))
 
     def _checkpoint(self, samples: int, goal_nodes: list[int], valid: int, rejected: int,
                     t0: float) -> Checkpoint:
@@ -309,13 +308,13 @@ class RRTStar:
 
     def _result(self, status: Status, tree: SearchTree, end: int | None, samples: int,
                 valid: int, rejected: int, elapsed: float, first: int | None,
-                first_time: float | None = None) -> PlanResult:
+                first_time: float | None = None, checkpoints: tuple[Checkpoint, ...] = ()) -> PlanResult:
         c = self.checker
         stats = Stats(samples=samples, valid_moves=valid, rejected_moves=rejected,
                       collision_checks=c.checks, nodes=tree.n, time_s=elapsed,
                       first_solution_sample=first, first_solution_time=first_time,
                       state_checks=c.state_checks,
-                      motion_checks=c.motion_checks, checkpoints=getattr(self, "_checkpoints", ()))
+                      motion_checks=c.motion_checks, checkpoints=checkpoints)
         if end is None:
             path = np.empty((0, self.problem.dim))
             return PlanResult(status, path, math.inf, stats, tree.snapshot())

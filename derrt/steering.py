@@ -68,11 +68,12 @@ class ModelSteer(Steer):
     Every tree node caches the model state reached there, brought up to date
     lazily: a new node takes the chosen candidate's next state when its parent is
     the node it was steered from (a model whose ``score`` returns no next states,
-    like the GRU, has it computed on first expansion instead); otherwise (choose-parent picked another parent),
-    and for every node of a subtree that rewiring moved, the cached state is marked
-    stale and recomputed from the nearest up-to-date ancestor when the node is next
-    expanded (:meth:`state`). Most nodes are never expanded again, so this costs far
-    less than recomputing eagerly (docs/benchmarks.md).
+    like the GRU, has it computed on first expansion instead); otherwise
+    (choose-parent picked another parent), and for every node of a subtree that
+    rewiring moved, the cached state is marked stale and recomputed from the
+    nearest up-to-date ancestor when the node is next expanded (:meth:`state`).
+    Most nodes are never expanded again, so this costs far less than recomputing
+    eagerly (docs/benchmarks.md).
     """
 
     tracks_nodes = True
@@ -91,11 +92,7 @@ class ModelSteer(Steer):
         super().bind(tree, step_size, rng, problem)
         self.rng = rng
         self.problem = problem
-        import inspect
-
-        init = self.model.initial_state   # a model may observe the root in the planner's step
-        takes_step = "step_size" in inspect.signature(init).parameters
-        root = np.asarray(init(problem, step_size=step_size) if takes_step else init(problem), dtype=float)
+        root = np.asarray(self.model.initial_state(problem, step_size=step_size), dtype=float)
         self.tree = tree
         self.states = np.empty((len(tree.costs), root.shape[0]))
         self.states[0] = root

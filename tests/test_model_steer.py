@@ -33,7 +33,7 @@ class CountingModel:
     def __init__(self):
         self.calls = []
 
-    def initial_state(self, problem):
+    def initial_state(self, problem, step_size=None):
         return np.zeros(1)
 
     def score(self, state, x_from, candidates, mu, features):

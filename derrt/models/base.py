@@ -31,8 +31,9 @@ MODEL_FORMAT = 1
 class SequenceModel(Protocol):
     observer: Observer
 
-    def initial_state(self, problem: Problem) -> np.ndarray:
-        """State at the root, before any step: shape (state_size,)."""
+    def initial_state(self, problem: Problem, step_size: float | None = None) -> np.ndarray:
+        """State at the root, before any step: shape (state_size,). ``step_size`` is the
+        planner's steering range (a model may observe the root in it)."""
 
     def score(self, state: np.ndarray, x_from: np.ndarray, candidates: np.ndarray, mu: np.ndarray,
               features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -48,7 +48,7 @@ class HMMSteering:
     def feature_names(self) -> tuple[str, ...]:
         return tuple(self.observer.feature_names)
 
-    def initial_state(self, problem) -> np.ndarray:
+    def initial_state(self, problem, step_size: float | None = None) -> np.ndarray:
         return self._params().log_pi.copy()
 
     def score(self, state, x_from, candidates, mu, features):
