@@ -1,15 +1,24 @@
-"""Table II (in progress): the multi-agent roundabout, success and path length per agent count.
+"""Table II: the multi-agent roundabout, success and path length per agent count.
 
-So far only the plain RRT* baseline exists (issue #5 adds DeRRT*/HMM, DeRRT*/GRU and
-RRT*-joint): at every time step it replans with 100 samples, seeing the other agents
-as a static snapshot, and moves one bounded step (``derrt.simulate``).
+Planners, each replanning at every time step from where the robot is and moving one
+bounded step along the plan (``derrt.simulate``):
+
+- **RRT*** (100 samples per replanning): the other agents are a static snapshot;
+- **DeRRT*/HMM**, **DeRRT*/GRU** (100 samples): the same, steered by the shipped
+  per-agent models ``roundabout_hmm`` / ``roundabout_gru``, which watch the agents'
+  positions and velocities (:mod:`derrt.models.multiagent`);
+- **RRT*-joint** (5,000 samples): RRT* in the joint space of the robot and all agents
+  (:mod:`derrt.joint`).
 
 Protocol: test instances ``roundabout(n, "test", i)`` for n in 2, 4, 6, 8 and i in
-0..runs-1, episode seed i. Success rate with a 95% Wilson interval; path length as
-mean ± standard error over the successful episodes (the paper's statistic).
+0..runs-1, episode seed i; the same instances and agent tracks for every planner.
+Success rate with a 95% Wilson interval; path length as mean ± standard error over
+the successful episodes (the paper's statistic). DeRRT*'s settings (k, classic
+weight) were chosen on the val split with 2 and 4 agents (``--sweep``), never on test.
 
-    python benchmarks/roundabout.py            # 100 episodes per agent count
-    python benchmarks/roundabout.py --quick    # 15 per agent count, well under a minute
+    python benchmarks/roundabout.py                 # 100 episodes per agent count (joint: --joint-runs)
+    python benchmarks/roundabout.py --quick         # 10 per agent count, about a minute
+    python benchmarks/roundabout.py --sweep gru     # settings on val seeds
 """
 
 from __future__ import annotations
@@ -28,13 +37,37 @@ from derrt.envs import roundabout
 
 RESULTS = Path(__file__).resolve().parent / "results"
 AGENTS = (2, 4, 6, 8)
-PAPER = {"success": {2: 0.82, 4: 0.68, 6: 0.22, 8: 0.26}}   # the paper's RRT* row
+PLANNERS = ("RRT*", "DeRRT*/HMM", "DeRRT*/GRU", "RRT*-joint")
+MODELS = {"DeRRT*/HMM": "roundabout_hmm", "DeRRT*/GRU": "roundabout_gru"}
+#: (k, classic weight) per model, chosen on val with 2 and 4 agents (--sweep; docs/benchmarks.md).
+SETTINGS = {"DeRRT*/HMM": (10, 0.2), "DeRRT*/GRU": (10, 0.2)}
+SAMPLES = {"RRT*": 100, "DeRRT*/HMM": 100, "DeRRT*/GRU": 100, "RRT*-joint": 5000}
+PAPER = {"RRT*": (0.82, 0.68, 0.22, 0.26), "DeRRT*/HMM": (1.00, 0.54, 0.30, 0.46),
+         "DeRRT*/GRU": (1.00, 0.90, 0.33, 0.18), "RRT*-joint": (0.98, 0.46, 0.40, 0.00)}
+PAPER_GRU_LENGTH = (96.75, 110.88, 111.31, 108.37)
+VAL_SEEDS = 1000          # val instances 1000, 1001, ... (the split's seeds are disjoint anyway)
 
 
-def run_one(n: int, i: int, samples: int) -> dict:
-    sc = roundabout(n, "test", i)
-    ep = derrt.simulate(sc, samples_per_step=samples, seed=i)
-    return {"planner": "RRT*", "agents": n, "instance": i, "outcome": ep.outcome, "steps": ep.steps,
+def episode(planner: str, n: int, split: str, i: int, settings: tuple[int, float] | None = None):
+    """One episode of ``planner``; models are loaded once per worker (a plain dict cache)."""
+    sc = roundabout(n, split, i)
+    if planner == "RRT*":
+        return sc, derrt.simulate(sc, samples_per_step=SAMPLES[planner], seed=i)
+    if planner == "RRT*-joint":
+        from derrt.joint import joint_planner
+
+        return sc, derrt.simulate(sc, samples_per_step=SAMPLES[planner], seed=i, planner=joint_planner)
+    cache = episode.__dict__.setdefault("models", {})
+    if planner not in cache:
+        cache[planner] = derrt.models.pretrained(MODELS[planner])
+    k, weight = settings or SETTINGS[planner]
+    return sc, derrt.simulate(sc, cache[planner], samples_per_step=SAMPLES[planner], seed=i, k=k,
+                              classic_weight=weight)
+
+
+def run_one(planner: str, n: int, split: str, i: int, settings=None) -> dict:
+    _, ep = episode(planner, n, split, i, settings)
+    return {"planner": planner, "agents": n, "instance": i, "outcome": ep.outcome, "steps": ep.steps,
             "length": round(ep.length, 3), "planning_time_s": round(ep.planning_time_s, 4),
             "collided_with": ep.collided_with or ""}
 
@@ -47,12 +80,19 @@ def wilson(k: int, n: int) -> tuple[float, float]:
     return centre - half, centre + half
 
 
-def trajectory_figure(out: Path, n: int, instance: int, samples: int) -> None:
+def length_stat(rows: list[dict]) -> tuple[float, float, int]:
+    """Mean and standard error of the successful episodes' path lengths, and their number."""
+    lengths = np.array([r["length"] for r in rows if r["outcome"] == "success"])
+    if len(lengths) < 2:
+        return (float(lengths.mean()) if len(lengths) else math.nan), math.nan, len(lengths)
+    return float(lengths.mean()), float(lengths.std(ddof=1) / math.sqrt(len(lengths))), len(lengths)
+
+
+def trajectory_figure(out: Path, planner: str, n: int, instance: int) -> str:
     """One episode at mid-time and at the end: the robot's path, the agents' tracks in grey."""
     from derrt.viz import draw_world, new_figure
 
-    sc = roundabout(n, "test", instance)
-    ep = derrt.simulate(sc, samples_per_step=samples, seed=instance)
+    sc, ep = episode(planner, n, "test", instance)
     fig = new_figure(sc.problem, width=12)
     fig.set_size_inches(12, 6.3)
     for j, t in enumerate((ep.steps // 2, ep.steps)):
@@ -63,8 +103,30 @@ def trajectory_figure(out: Path, n: int, instance: int, samples: int) -> None:
             ax.add_patch(_disc(sc.tracks[t, a], sc.agent_radius, "0.35"))
         ax.plot(ep.path[:t + 1, 0], ep.path[:t + 1, 1], color="tab:red", lw=2, label="robot")
         ax.add_patch(_disc(ep.path[t], sc.problem.robot_radius, "tab:red"))
-        ax.set_title(f"RRT*, {n} agents, test {instance}: t = {t} ({'end: ' + ep.outcome if j else 'mid-time'})",
-                     fontsize=9)
+        ax.set_title(f"{planner}, {n} agents, test {instance}: t = {t} "
+                     f"({'end: ' + ep.outcome if j else 'mid-time'})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=100)
+    return ep.outcome
+
+
+def length_figure(out: Path, rows: list[dict], planners: list[str]) -> None:
+    """Path length (mean ± s.e. over successes) against the number of agents."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for j, planner in enumerate(planners):
+        stats = [length_stat([r for r in rows if r["planner"] == planner and r["agents"] == n]) for n in AGENTS]
+        x = np.array(AGENTS) + (j - 1.5) * 0.12
+        ax.errorbar(x, [s[0] for s in stats], yerr=[s[1] for s in stats], marker="o", capsize=3, label=planner)
+    ax.plot(AGENTS, PAPER_GRU_LENGTH, "k:", marker="x", label="paper, DeRRT*/GRU")
+    ax.set_xlabel("other agents")
+    ax.set_ylabel("path length of successful episodes")
+    ax.set_xticks(AGENTS)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=100)
 
@@ -75,45 +137,96 @@ def _disc(c, r, color):
     return Circle(tuple(c), r, color=color, zorder=5)
 
 
+def sweep(which: str, runs: int, jobs: int) -> int:
+    """Success on val (2 and 4 agents) for a grid of (k, classic weight)."""
+    from joblib import Parallel, delayed
+
+    planner = {"hmm": "DeRRT*/HMM", "gru": "DeRRT*/GRU"}[which]
+    grid = [(k, w) for k in (10, 20, 40) for w in (0.0, 0.2, 0.5)]
+    t0 = time.perf_counter()
+    jobs_list = [(s, n, VAL_SEEDS + i) for s in grid for n in (2, 4) for i in range(runs)]
+    rows = Parallel(n_jobs=jobs)(delayed(run_one)(planner, n, "val", i, s) for s, n, i in jobs_list)
+    md = [f"## {planner} settings on val (roundabout, 2 and 4 agents, {runs} episodes each)\n",
+          f"Command: `python benchmarks/roundabout.py --sweep {which}`.\n",
+          "| k | classic weight | success, 2 agents | success, 4 agents | mean | length (mean ± s.e.) |",
+          "|---:|---:|---:|---:|---:|---:|"]
+    for (k, w) in grid:
+        rs = [r for (s, _, _), r in zip(jobs_list, rows) if s == (k, w)]
+        by = [np.mean([r["outcome"] == "success" for r in rs if r["agents"] == n]) for n in (2, 4)]
+        m, se, _ = length_stat(rs)
+        md.append(f"| {k} | {w} | {by[0]:.2f} | {by[1]:.2f} | {np.mean(by):.3f} | {m:.1f} ± {se:.1f} |")
+    md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
+    text = "\n".join(md) + "\n"
+    (RESULTS / f"roundabout_sweep_{which}.md").write_text(text)
+    print(text)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="15 episodes per agent count")
-    ap.add_argument("--runs", type=int, default=100)
-    ap.add_argument("--samples", type=int, default=100, help="samples per replanning step")
+    ap.add_argument("--quick", action="store_true", help="10 episodes per agent count (joint: 2)")
+    ap.add_argument("--runs", type=int, default=100, help="test episodes per agent count")
+    ap.add_argument("--joint-runs", type=int, default=None,
+                    help="test episodes per agent count for RRT*-joint (default: --runs)")
+    ap.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated subset of the planners")
+    ap.add_argument("--sweep", choices=("hmm", "gru"), default=None)
     ap.add_argument("--jobs", type=int, default=-1)
     args = ap.parse_args()
     from joblib import Parallel, delayed
 
     RESULTS.mkdir(exist_ok=True)
+    if args.sweep:
+        return sweep(args.sweep, 24, args.jobs)
     t0 = time.perf_counter()
-    runs = 15 if args.quick else args.runs
-    rows = Parallel(n_jobs=args.jobs)(delayed(run_one)(n, i, args.samples) for n in AGENTS for i in range(runs))
+    planners = [p for p in args.planners.split(",") if p]
+    unknown = sorted(set(planners) - set(PLANNERS))
+    if unknown:
+        ap.error(f"unknown planners {unknown}; choose from {list(PLANNERS)}")
+    runs = 10 if args.quick else args.runs
+    joint_runs = 2 if args.quick else (args.joint_runs or runs)
+    todo = [(p, n, i) for p in planners for n in AGENTS for i in range(joint_runs if p == "RRT*-joint" else runs)]
+    # the slow joint episodes first, so the workers finish together
+    todo.sort(key=lambda job: job[0] != "RRT*-joint")
+    rows = Parallel(n_jobs=args.jobs)(delayed(run_one)(p, n, "test", i) for p, n, i in todo)
+    rows.sort(key=lambda r: (PLANNERS.index(r["planner"]), r["agents"], r["instance"]))
     suffix = "_quick" if args.quick else ""
     with open(RESULTS / f"roundabout{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
     cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "")
-    md = [f"## Table II (RRT* row only, so far): roundabout, {runs} test episodes per agent count\n",
-          f"Command: `{cmd}` ({args.samples} samples per replanning step). Success with a 95% Wilson "
-          "interval; length: mean ± standard error over successful episodes.\n",
-          "| agents | success | 95% CI | paper | path length | collisions | timeouts |",
-          "|---:|---:|---:|---:|---:|---:|---:|"]
-    for n in AGENTS:
-        rs = [r for r in rows if r["agents"] == n]
-        ok = [r for r in rs if r["outcome"] == "success"]
-        lo, hi = wilson(len(ok), len(rs))
-        lengths = np.array([r["length"] for r in ok])
-        length = (f"{lengths.mean():.2f} ± {lengths.std(ddof=1) / math.sqrt(len(lengths)):.2f}"
-                  if len(lengths) > 1 else "—")
-        crashes = sum(r["outcome"] == "collision" for r in rs)
-        timeouts = sum(r["outcome"] == "timeout" for r in rs)
-        md.append(f"| {n} | {len(ok) / len(rs):.2f} | {lo:.2f}–{hi:.2f} | {PAPER['success'][n]:.2f} | {length} | "
-                  f"{crashes} | {timeouts} |")
-    fig = RESULTS / f"roundabout_episode{suffix}.png"
-    trajectory_figure(fig, 6, 0, args.samples)
-    md.append("\nOne 6-agent episode (test 0) at mid-time and at the end: "
-              f"`{fig.relative_to(RESULTS.parent.parent)}`.")
+    settings = ", ".join(f"{p} k = {k}, classic weight {w}" for p, (k, w) in SETTINGS.items())
+    md = [f"## Table II: roundabout, {runs} test episodes per agent count"
+          + (f" ({joint_runs} for RRT*-joint)" if joint_runs != runs and "RRT*-joint" in planners else "") + "\n",
+          f"Command: `{cmd}`. Samples per replanning step: "
+          + ", ".join(f"{p} {SAMPLES[p]}" for p in planners) + f". DeRRT*: {settings} (chosen on val). "
+          "Success with a 95% Wilson interval; length: mean ± standard error over successful episodes "
+          "(n = their number). Paper's figures in brackets.\n",
+          "| planner | agents | success | 95% CI | paper | path length (n) | collisions | timeouts | "
+          "planning s / episode |",
+          "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for p in planners:
+        for j, n in enumerate(AGENTS):
+            rs = [r for r in rows if r["planner"] == p and r["agents"] == n]
+            ok = sum(r["outcome"] == "success" for r in rs)
+            lo, hi = wilson(ok, len(rs))
+            m, se, n_ok = length_stat(rs)
+            length = f"{m:.2f} ± {se:.2f} ({n_ok})" if n_ok > 1 else (f"{m:.2f} (1)" if n_ok else "—")
+            if p == "DeRRT*/GRU":
+                length += f" [{PAPER_GRU_LENGTH[j]}]"
+            crashes = sum(r["outcome"] == "collision" for r in rs)
+            timeouts = sum(r["outcome"] == "timeout" for r in rs)
+            t = np.mean([r["planning_time_s"] for r in rs])
+            md.append(f"| {p} | {n} | {ok / len(rs):.2f} | {lo:.2f}–{hi:.2f} | {PAPER[p][j]:.2f} | {length} | "
+                      f"{crashes} | {timeouts} | {t:.2f} |")
+    lengths = RESULTS / f"roundabout_length{suffix}.png"
+    length_figure(lengths, rows, planners)
+    md.append(f"\nPath length against the number of agents: `{lengths.relative_to(RESULTS.parent.parent)}`.")
+    if "DeRRT*/GRU" in planners:
+        fig = RESULTS / f"roundabout_episode{suffix}.png"
+        outcome = trajectory_figure(fig, "DeRRT*/GRU", 6, 0)
+        md.append(f"One 6-agent DeRRT*/GRU episode (test 0, {outcome}) at mid-time and at the end: "
+                  f"`{fig.relative_to(RESULTS.parent.parent)}`.")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"
     (RESULTS / f"roundabout{suffix}.md").write_text(text)

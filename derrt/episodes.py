@@ -16,14 +16,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from shapely.geometry import Point
 
 from . import _validate
 from .collision import make_checker
-from .exceptions import InvalidTypeError
-from .problem import Problem, Status
+from .exceptions import InvalidInputError, InvalidTypeError
+from .problem import Status
 from .rrtstar import plan
-from .world import World
 
 
 @dataclass(frozen=True)
@@ -72,19 +70,28 @@ def advance_along(path: np.ndarray, distance: float) -> np.ndarray:
     return path[-1].copy()
 
 
-def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int = 10) -> Episode:
+def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int = 10,
+             classic_weight: float = 0.2, planner=None) -> Episode:
     """Run one episode: replan with ``samples_per_step`` samples at every time step.
 
-    ``model`` (optional) steers each replanning with DeRRT* (``plan(model=...)``);
-    without it the robot replans with RRT*. Deterministic for a given ``seed``.
+    ``model`` (optional) steers each replanning with DeRRT* (``k`` candidates, the
+    classic steer mixed in with ``classic_weight``, see
+    :class:`derrt.steering.ModelSteer`); without it the robot replans with RRT*.
+    ``planner`` replaces the planning step outright: ``planner(scenario, t, x,
+    samples, seed) -> path`` (an (m, 2) array from x; empty to wait), e.g.
+    :func:`derrt.joint.joint_planner`. Deterministic for a given ``seed``.
     """
     from .envs.roundabout import Roundabout
+    from .steering import ModelSteer
 
     if not isinstance(scenario, Roundabout):
         raise InvalidTypeError(
             f"scenario must be a derrt.envs.roundabout.Roundabout, got {type(scenario).__name__}")
     samples_per_step = _validate.integer("samples_per_step", samples_per_step, minimum=1)
     seed = _validate.integer("seed", seed, minimum=0)
+    if planner is not None and model is not None:
+        raise InvalidInputError("pass either model= or planner=, not both")
+    steer = None if model is None else ModelSteer(model, k=k, classic_weight=classic_weight)
     p = scenario.problem
     static = make_checker(p.world, p.robot_radius)
     reach = p.robot_radius + scenario.agent_radius
@@ -93,17 +100,17 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     spent = 0.0
     for t in range(scenario.time_limit):
         agents = scenario.tracks[t]
-        snapshot = World(p.world.bounds, list(p.world.obstacles)
-                         + [Point(*a).buffer(scenario.agent_radius, 16) for a in agents])
         t0 = time.perf_counter()
-        result = plan(Problem(snapshot, x, p.goal, goal_radius=p.goal_radius, robot_radius=p.robot_radius),
-                      model=model, max_samples=samples_per_step, step_size=scenario.step_size, k=k,
-                      seed=seed * 100_003 + t)
-        spent += time.perf_counter() - t0
-        if result.status in (Status.INVALID_START, Status.INVALID_GOAL) or len(result.path) < 2:
-            x_next = x.copy()          # nowhere to go in this snapshot: wait
+        if planner is not None:
+            plan_path = np.asarray(planner(scenario, t, x, samples_per_step, seed * 100_003 + t), dtype=float)
         else:
-            x_next = advance_along(result.path, scenario.robot_speed)
+            result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
+                          step_size=scenario.step_size, seed=seed * 100_003 + t)
+            invalid = result.status in (Status.INVALID_START, Status.INVALID_GOAL)
+            plan_path = np.empty((0, 2)) if invalid else result.path
+        spent += time.perf_counter() - t0
+        # nowhere to go in this snapshot (its start or goal is blocked): wait
+        x_next = x.copy() if len(plan_path) < 2 else advance_along(plan_path, scenario.robot_speed)
         if not static.motion_valid(x, x_next):
             return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle")
         hit = swept_contact(x, x_next, agents, scenario.tracks[t + 1], reach)

@@ -189,6 +189,105 @@ class LocalPatch:
         return {"size": self.size, "resolution": self.resolution}
 
 
+class Agents:
+    """The robot's step, its goal and every other agent, in the frame of the way to the goal.
+
+    The frame is the problem's: its first axis points from the start to the goal,
+    the second is that turned counter-clockwise (a plan is replanned from where the
+    robot is, so the frame follows the robot between time steps). A step ``x -> p``
+    is observed as the self features
+
+    - ``step_along``, ``step_across``: the step over the steering range (the unit disc);
+    - ``goal_along``, ``goal_across``: the way from p to the goal in steering ranges,
+      squashed to the unit disc when farther than one range;
+    - ``goal_distance``: |goal - p| over the map's diagonal;
+
+    followed, for every agent of ``problem.agents`` in order, by the agent features
+
+    - ``agent_along``, ``agent_across``: the agent's position relative to p in
+      steering ranges, squashed to ``reach`` ranges when farther (a far agent only
+      tells its direction);
+    - ``agent_velocity_along``, ``agent_velocity_across``: its velocity (per time
+      step) in steering ranges;
+    - ``agent_distance``: its distance to p in steering ranges, at most ``reach``.
+
+    So an observation has ``5 + 5 n`` features for n agents: ``feature_names`` lists
+    the layout for one agent. :meth:`pairs` regroups an observation into one
+    robot-agent pair per agent plus a *local* pair that sees no agent, the unit a
+    per-agent model (:mod:`derrt.models.multiagent`) is trained and run on.
+    Everything is invariant to rotating and moving the whole scene.
+    """
+
+    name = "agents"
+    SELF_FEATURES = ("step_along", "step_across", "goal_along", "goal_across", "goal_distance")
+    AGENT_FEATURES = ("agent_along", "agent_across", "agent_velocity_along", "agent_velocity_across",
+                      "agent_distance")
+
+    def __init__(self, reach: float = 4.0) -> None:
+        from . import _validate
+
+        self.reach = _validate.real("reach", reach, minimum=0.0, strict=True)
+        self.feature_names = self.SELF_FEATURES + self.AGENT_FEATURES
+        self.pair_feature_names = self.SELF_FEATURES + self.AGENT_FEATURES + ("agent_present",)
+        self._problem: Problem | None = None
+
+    def _prepare(self, problem: Problem) -> None:
+        way = problem.goal - problem.start
+        n = float(np.linalg.norm(way))
+        axis = way / n if n > 0 else np.array([1.0, 0.0])
+        self._frame = np.stack([axis, [-axis[1], axis[0]]], axis=1)       # columns: along, across
+        agents = problem.agents if problem.agents is not None else np.empty((0, 4))
+        self._agent_pos = agents[:, :2]
+        self._agent_vel = agents[:, 2:] @ self._frame
+        self._goal, self._diagonal = problem.goal, problem.world.diagonal
+        self._problem = problem
+
+    def n_agents(self, problem: Problem) -> int:
+        return 0 if problem.agents is None else len(problem.agents)
+
+    def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        m, n = len(p), len(self._agent_pos)
+        out = np.empty((m, 5 + 5 * n))
+        out[:, :2] = self.steps(problem, x_from, p, step_size)
+        to_goal = self._goal - p
+        g = to_goal @ self._frame / step_size
+        out[:, 2:4] = g / np.maximum(1.0, np.linalg.norm(g, axis=1))[:, None]
+        out[:, 4] = np.linalg.norm(to_goal, axis=1) / self._diagonal
+        if n:
+            rel = (self._agent_pos[None, :, :] - p[:, None, :]) @ self._frame / step_size    # (m, n, 2)
+            dist = np.linalg.norm(rel, axis=2)
+            agent = out[:, 5:].reshape(m, n, 5)
+            agent[..., :2] = rel * (self.reach / np.maximum(self.reach, dist))[..., None]
+            agent[..., 2:4] = self._agent_vel[None] / step_size
+            agent[..., 4] = np.minimum(dist, self.reach)
+        return out
+
+    def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        return (np.atleast_2d(np.asarray(points, dtype=float)) - x_from) @ self._frame / step_size
+
+    def pairs(self, observations: np.ndarray) -> np.ndarray:
+        """(m, 5 + 5 n) observations -> (m, n + 1, 11) robot-agent pairs: pair 0 is the
+        local one (no agent: zero offset and velocity, distance ``reach``, present 0),
+        pair j the self features with agent j's (present 1)."""
+        obs = np.atleast_2d(observations)
+        m, n = len(obs), (obs.shape[1] - 5) // 5
+        out = np.empty((m, n + 1, 11))
+        out[:, :, :5] = obs[:, None, :5]
+        out[:, 0, 5:] = (0.0, 0.0, 0.0, 0.0, self.reach, 0.0)
+        out[:, 1:, 5:10] = obs[:, 5:].reshape(m, n, 5)
+        out[:, 1:, 10] = 1.0
+        return out
+
+    def config(self) -> dict:
+        return {"reach": self.reach}
+
+
 def _corners(problem: Problem) -> np.ndarray:
     lm = problem.landmarks
     if lm is None or lm.shape != (4, 2):
@@ -205,7 +304,7 @@ def _corners(problem: Problem) -> np.ndarray:
     return lm
 
 
-OBSERVERS = {"landmarks": Landmarks, "local_patch": LocalPatch}
+OBSERVERS = {"landmarks": Landmarks, "local_patch": LocalPatch, "agents": Agents}
 
 
 def observer_from_config(name: str, config: dict) -> Observer:

@@ -26,11 +26,15 @@ class Problem:
     """A world, a start, a goal region (a ball) and the robot's radius.
 
     ``landmarks`` is an optional (m, 2) array of points observers may use (for a
-    narrow passage: its four corners, see DESIGN §3).
+    narrow passage: its four corners, see DESIGN §3). ``agents`` is an optional
+    (n, 4) array of other agents' positions and velocities ``(x, y, vx, vy)`` at
+    planning time (velocity: displacement per time step) for observers that watch
+    them (:class:`derrt.observers.Agents`); the planner itself never reads it --
+    agents are obstacles only where the world draws them.
     """
 
     def __init__(self, world: World, start, goal, goal_radius: float = 1.0,
-                 robot_radius: float = 0.0, landmarks=None) -> None:
+                 robot_radius: float = 0.0, landmarks=None, agents=None) -> None:
         if not isinstance(world, World):
             raise InvalidTypeError(f"world must be a derrt.World, got {type(world).__name__}")
         self.world = world
@@ -43,13 +47,19 @@ class Problem:
         self.goal_radius = _validate.real("goal_radius", goal_radius, minimum=0.0)
         self.robot_radius = _validate.real("robot_radius", robot_radius, minimum=0.0)
         self.landmarks = None if landmarks is None else _check_landmarks(landmarks, world.dim)
+        self.agents = None if agents is None else _check_agents(agents)
+
+    #: How many leading coordinates the goal region constrains (None: all of them); a
+    #: joint-space problem (:class:`derrt.joint.JointProblem`) constrains the robot's only.
+    goal_coordinates: int | None = None
 
     @property
     def dim(self) -> int:
         return self.world.dim
 
     def in_goal(self, points: np.ndarray) -> np.ndarray:
-        d = np.asarray(points, dtype=float) - self.goal
+        g = self.goal_coordinates or self.dim
+        d = np.asarray(points, dtype=float)[..., :g] - self.goal[:g]
         return np.einsum("...i,...i->...", d, d) <= self.goal_radius ** 2
 
     def to_dict(self) -> dict:
@@ -59,6 +69,8 @@ class Problem:
                  robot_radius=self.robot_radius)
         if self.landmarks is not None:
             d["landmarks"] = self.landmarks.tolist()
+        if self.agents is not None:
+            d["agents"] = self.agents.tolist()
         return d
 
     @classmethod
@@ -71,7 +83,8 @@ class Problem:
             raise InvalidInputError(f"problem description lacks {missing!r}")
         world = World.from_dict(data)
         return cls(world, data["start"], data["goal"], goal_radius=data.get("goal_radius", 1.0),
-                   robot_radius=data.get("robot_radius", 0.0), landmarks=data.get("landmarks"))
+                   robot_radius=data.get("robot_radius", 0.0), landmarks=data.get("landmarks"),
+                   agents=data.get("agents"))
 
     def __repr__(self) -> str:
         return (f"Problem(world={self.world!r}, start={self.start.tolist()}, goal={self.goal.tolist()}, "
@@ -87,6 +100,18 @@ def _check_landmarks(landmarks, dim: int) -> np.ndarray:
         raise InvalidInputError(f"landmarks must have shape (m, {dim}), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError("landmarks must be finite")
+    return arr
+
+
+def _check_agents(agents) -> np.ndarray:
+    try:
+        arr = np.asarray(agents, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTypeError(f"agents must be an (n, 4) array of (x, y, vx, vy), got {agents!r}") from None
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise InvalidInputError(f"agents must have shape (n, 4): (x, y, vx, vy) per agent; got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError("agents' positions and velocities must be finite")
     return arr
 
 

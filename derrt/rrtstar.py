@@ -93,7 +93,7 @@ class PlannerConfig:
 def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: float | None = None,
          k: int = 10, goal_bias: float = 0.05, seed: int | None = None,
          time_limit: float | None = None, collision: str = "auto",
-         steer: Steer | None = None, checkpoints=()) -> PlanResult:
+         steer: Steer | None = None, checkpoints=(), checker: CollisionChecker | None = None) -> PlanResult:
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
     ``max_samples`` counts iterations (one ``x_rand`` each). ``step_size`` defaults
@@ -103,7 +103,9 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     ``checkpoints`` (increasing sample counts) records the best solution cost and
     the move counters as the run passes each one (``result.stats.checkpoints``), so
     one run gives a whole cost-against-samples curve (a run stopped by ``time_limit``
-    records only the checkpoints it reached). Deterministic for a given ``seed``.
+    records only the checkpoints it reached). ``checker`` replaces the collision
+    checker outright (e.g. :class:`derrt.joint.JointChecker` in a joint space).
+    Deterministic for a given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
@@ -115,7 +117,10 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         raise InvalidInputError("pass either model= or steer=, not both")
     elif not isinstance(steer, Steer):
         raise InvalidTypeError(f"steer must be a derrt.Steer, got {type(steer).__name__}")
-    checker = make_checker(problem.world, problem.robot_radius, collision)
+    if checker is None:
+        checker = make_checker(problem.world, problem.robot_radius, collision)
+    elif not isinstance(checker, CollisionChecker):
+        raise InvalidTypeError(f"checker must be a derrt CollisionChecker, got {type(checker).__name__}")
     step = config.step_size
     if step is None and model is not None:   # a model steers in the steps it was trained on
         step = getattr(model, "step_size_", None)
@@ -167,8 +172,10 @@ class RRTStar:
         if tracks:
             steer.node_added(tree, 0)
 
+        # the goal region constrains the first `g` coordinates (all but in a joint space)
+        g = p.goal_coordinates or dim
         with np.errstate(over="ignore"):  # a radius beyond 1e154 squares to inf: everything is goal
-            goal, goal_r2 = p.goal, float(np.square(p.goal_radius))
+            goal, goal_r2 = p.goal[:g], float(np.square(p.goal_radius))
         low, high = p.world.low, p.world.high
         step = self.step_size
         reach = step * (1.0 + 1e-9)  # connections up to step_size, float round-off included
@@ -176,7 +183,7 @@ class RRTStar:
         motion_valid = checker.motion_valid
         goal_nodes: list[int] = []
         first_solution = first_solution_time = None
-        diff = p.start - goal
+        diff = p.start[:g] - goal
         closest, closest_d2 = 0, float(diff @ diff)
         if closest_d2 <= goal_r2:
             goal_nodes.append(0)
@@ -191,7 +198,7 @@ class RRTStar:
         while samples < cfg.max_samples:
             # whole chunks always, so a run is a prefix of any longer run with the same seed
             m = min(SAMPLE_CHUNK, cfg.max_samples - samples)
-            x_rands = draw_samples(sample_rng, SAMPLE_CHUNK, low, high, goal, cfg.goal_bias)[:m]
+            x_rands = draw_samples(sample_rng, SAMPLE_CHUNK, low, high, p.goal, cfg.goal_bias)[:m]
             lookahead = index.lookahead(x_rands)
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:
@@ -217,7 +224,7 @@ class RRTStar:
                 index.add(x_new)
                 if tracks:
                     steer.node_added(tree, i_new)
-                d = x_new - goal
+                d = x_new[:g] - goal
                 d2 = float(d @ d)
                 if d2 <= goal_r2:
                     goal_nodes.append(i_new)
@@ -319,6 +326,7 @@ class RRTStar:
             path = np.empty((0, self.problem.dim))
             return PlanResult(status, path, math.inf, stats, tree.snapshot())
         path = tree.path_to(end)
-        gd = float(np.linalg.norm(path[-1] - self.problem.goal))
+        g = self.problem.goal_coordinates or self.problem.dim
+        gd = float(np.linalg.norm(path[-1][:g] - self.problem.goal[:g]))
         cost = float(tree.costs[end]) if status is Status.EXACT else math.inf
         return PlanResult(status, path, cost, stats, tree.snapshot(), goal_distance=gd)

@@ -36,7 +36,10 @@ class TraceSet:
     """Sequences of 2D points, each with the instance it came from.
 
     ``paths[i]`` is an (T_i, 2) array; ``env``, ``split`` and ``seeds[i]``
-    regenerate the problem (so any observer can compute its features).
+    regenerate the problem (so any observer can compute its features). ``columns``
+    holds more integers per trace where the seed alone does not say which problem
+    a trace solves: for ``"roundabout"`` traces (:func:`collect_episode_traces`),
+    ``n_agents`` and ``t0``, the time step whose snapshot the trace starts from.
     """
 
     env: str
@@ -45,6 +48,7 @@ class TraceSet:
     seeds: list[int]
     step_size: float
     meta: dict = field(default_factory=dict)
+    columns: dict[str, list[int]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -54,12 +58,18 @@ class TraceSet:
         return np.concatenate(self.paths), np.array([len(p) for p in self.paths])
 
     def problem(self, i: int):
+        if self.env == "roundabout":
+            from .envs.roundabout import roundabout
+
+            scenario = roundabout(int(self.columns["n_agents"][i]), self.split, self.seeds[i])
+            return scenario.snapshot(int(self.columns["t0"][i]), self.paths[i][0])
         return ENVS[self.env](self.split, self.seeds[i]).problem
 
     def save(self, path: str | Path) -> None:
         x, lengths = self.concatenated()
+        columns = {f"column_{k}": np.asarray(v, dtype=np.int64) for k, v in self.columns.items()}
         np.savez_compressed(path, format=TRACE_FORMAT, env=self.env, split=self.split, points=x,
-                            lengths=lengths, seeds=np.asarray(self.seeds), step_size=self.step_size)
+                            lengths=lengths, seeds=np.asarray(self.seeds), step_size=self.step_size, **columns)
 
     @classmethod
     def load(cls, path: str | Path) -> TraceSet:
@@ -69,7 +79,9 @@ class TraceSet:
                     raise InvalidInputError(f"{path}: trace format {int(f['format'])}, expected {TRACE_FORMAT}")
                 lengths = f["lengths"]
                 paths = np.split(f["points"], np.cumsum(lengths)[:-1])
-                return cls(str(f["env"]), str(f["split"]), paths, f["seeds"].tolist(), float(f["step_size"]))
+                columns = {k[7:]: f[k].tolist() for k in f.files if k.startswith("column_")}
+                return cls(str(f["env"]), str(f["split"]), paths, f["seeds"].tolist(), float(f["step_size"]),
+                           columns=columns)
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             if isinstance(exc, InvalidInputError):
                 raise
@@ -141,3 +153,75 @@ def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000
     bar.close()
     step = ENVS[env](split, seeds[0]).step_size
     return TraceSet(env, split, paths, seeds, float(step), {"samples": samples, "attempts": attempts})
+
+
+def _episode_traces(n_agents: int, split: str, seed: int, samples_per_step: int, every: int,
+                    horizon: int) -> list[tuple[int, np.ndarray]]:
+    """(t0, trace) pairs cut from one RRT* episode of the roundabout, if it succeeded."""
+    from .envs.roundabout import roundabout
+    from .episodes import simulate
+
+    scenario = roundabout(n_agents, split, seed)
+    episode = simulate(scenario, samples_per_step=samples_per_step, seed=seed)
+    if not episode.success:
+        return []
+    p = scenario.problem
+    checker = make_checker(p.world, p.robot_radius)
+    out = []
+    for t0 in range(0, episode.steps, every):
+        trace = resample_path(episode.path[t0:], scenario.step_size, checker.motion_valid)[:horizon + 1]
+        if len(trace) >= 3:
+            out.append((t0, trace))
+    return out
+
+
+def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train", samples_per_step: int = 100,
+                           every: int = 10, horizon: int = 8, seed: int = 0, n_jobs: int = -1,
+                           progress: bool = True) -> TraceSet:
+    """Training traces among moving agents: what the robot did in successful RRT* episodes.
+
+    Runs :func:`derrt.simulate` (RRT* replanning with ``samples_per_step``) on the
+    roundabout's ``split`` instances ``seed, seed + 1, ...`` -- instance i with
+    ``agents[i % len(agents)]`` agents -- until ``n_maps`` episodes succeed. From each
+    it cuts a trace every ``every`` time steps: the path the robot actually drove from
+    there, resampled to the planner's step and cut to ``horizon`` steps, paired with
+    the snapshot the robot saw at that time (``columns["t0"]``). So the traces show
+    moves that turned out collision-free among the agents' real motion, observed the
+    way a replanning robot observes them.
+    """
+    for name, v, low in (("n_maps", n_maps, 1), ("samples_per_step", samples_per_step, 1), ("every", every, 1),
+                         ("horizon", horizon, 2), ("seed", seed, 0)):
+        _validate.integer(name, v, minimum=low)
+    agents = [_validate.integer("agents", a, minimum=0) for a in agents]
+    if not agents:
+        raise InvalidInputError("agents must name at least one agent count")
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    from .envs.roundabout import STEP_SIZE
+
+    paths, seeds, n_agents, t0s = [], [], [], []
+    next_seed, maps, attempts = seed, 0, 0
+    bar = tqdm(total=n_maps, desc=f"episodes roundabout/{split}", disable=not progress)
+    while maps < n_maps:
+        batch = list(range(next_seed, next_seed + max(n_maps - maps, 2)))
+        next_seed += len(batch)
+        attempts += len(batch)
+        if attempts > 20 * n_maps:
+            raise InvalidInputError(f"only {maps} of {attempts} roundabout episodes succeeded")
+        results = Parallel(n_jobs=n_jobs)(
+            delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon)
+            for s in batch)
+        for s, cut in zip(batch, results):
+            if cut and maps < n_maps:
+                maps += 1
+                bar.update(1)
+                for t0, trace in cut:
+                    paths.append(trace)
+                    seeds.append(s)
+                    n_agents.append(agents[s % len(agents)])
+                    t0s.append(t0)
+    bar.close()
+    meta = {"samples_per_step": samples_per_step, "attempts": attempts, "maps": maps}
+    return TraceSet("roundabout", split, paths, seeds, float(STEP_SIZE), meta,
+                    columns={"n_agents": n_agents, "t0": t0s})

@@ -71,6 +71,22 @@ class Roundabout:
         t = min(t, self.time_limit - 1)
         return self.tracks[t + 1] - self.tracks[t]
 
+    def observed_agents(self, t: int) -> np.ndarray:
+        """(n_agents, 4): what the robot sees at time t -- each agent's position and its
+        last displacement (the step from t - 1 to t; at t = 0 the one that follows)."""
+        t = min(max(t, 0), self.time_limit)
+        before = self.tracks[t - 1] if t > 0 else self.tracks[0] - self.velocities(0)
+        return np.hstack([self.tracks[t], self.tracks[t] - before])
+
+    def snapshot(self, t: int, position=None) -> Problem:
+        """The problem the robot replans at time t from ``position`` (default: the start):
+        the agents drawn as discs where they are, and ``observed_agents(t)``."""
+        p = self.problem
+        world = World(p.world.bounds, list(p.world.obstacles)
+                      + [Point(*a).buffer(self.agent_radius, 16) for a in self.tracks[t]])
+        return Problem(world, p.start if position is None else position, p.goal, goal_radius=p.goal_radius,
+                       robot_radius=p.robot_radius, agents=self.observed_agents(t))
+
 
 def roundabout(n_agents: int = 4, split: str = "test", seed: int = 0, *,
                time_limit: int = TIME_LIMIT) -> Roundabout:

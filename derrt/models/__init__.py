@@ -3,6 +3,8 @@
 - :class:`HMMSteering` -- a Gaussian hidden Markov model (Baum-Welch, forward algorithm).
 - :class:`GRUSteering` -- a recurrent net with a Gaussian proposal head (PyTorch; imported
   on first use, so HMM-only users never load torch).
+- :class:`AgentsGRUSteering`, :class:`AgentsHMMSteering` -- one model per robot-agent pair
+  (shared weights), mixed over the agents (:mod:`derrt.models.multiagent`; imports torch).
 - :func:`load` / :func:`pretrained` -- model files and the models shipped in the package.
 """
 
@@ -16,7 +18,12 @@ def __getattr__(name: str):
         from .gru import GRUSteering
 
         return GRUSteering
+    if name in ("AgentsGRUSteering", "AgentsHMMSteering"):
+        from . import multiagent
+
+        return getattr(multiagent, name)
     raise AttributeError(f"module 'derrt.models' has no attribute {name!r}")
 
 
-__all__ = ["GRUSteering", "HMMSteering", "SequenceModel", "load", "pretrained"]
+__all__ = ["AgentsGRUSteering", "AgentsHMMSteering", "GRUSteering", "HMMSteering", "SequenceModel", "load",
+           "pretrained"]

@@ -372,23 +372,25 @@ class NumpyStep:
         return y[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2, -1).max(axis=(1, 3))
 
     def __call__(self, state: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """One step; without a patch, rows of ``state`` and ``obs`` are stepped at once."""
         if self.patch:
             obs = np.concatenate([obs[:2], self.patch_code(obs[2:])])
         x = np.tanh(obs @ self.embed[0] + self.embed[1])
-        hs = state[:-HEAD].reshape(self.layers, self.hidden)
-        out = np.empty(self.layers * self.hidden + HEAD)
+        lead = state.shape[:-1]
+        hs = state[..., :-HEAD].reshape(*lead, self.layers, self.hidden)
+        out = np.empty((*lead, self.layers * self.hidden + HEAD))
         n_h = self.hidden
         for i, (w_ih, b_ih, w_hh, b_hh) in enumerate(self.gru):
-            gi, gh = x @ w_ih + b_ih, hs[i] @ w_hh + b_hh
-            r = 1.0 / (1.0 + np.exp(-(gi[:n_h] + gh[:n_h])))
-            z = 1.0 / (1.0 + np.exp(-(gi[n_h:2 * n_h] + gh[n_h:2 * n_h])))
-            n = np.tanh(gi[2 * n_h:] + r * gh[2 * n_h:])
-            x = (1.0 - z) * n + z * hs[i]
-            out[i * n_h:(i + 1) * n_h] = x
+            gi, gh = x @ w_ih + b_ih, hs[..., i, :] @ w_hh + b_hh
+            r = 1.0 / (1.0 + np.exp(-(gi[..., :n_h] + gh[..., :n_h])))
+            z = 1.0 / (1.0 + np.exp(-(gi[..., n_h:2 * n_h] + gh[..., n_h:2 * n_h])))
+            n = np.tanh(gi[..., 2 * n_h:] + r * gh[..., 2 * n_h:])
+            x = (1.0 - z) * n + z * hs[..., i, :]
+            out[..., i * n_h:(i + 1) * n_h] = x
         g = x @ self.head[0] + self.head[1]
         lo, hi = LOG_SD_RANGE
-        out[-HEAD:-2] = g[:2]
-        out[-2:] = lo + (hi - lo) / (1.0 + np.exp(-g[2:]))
+        out[..., -HEAD:-2] = g[..., :2]
+        out[..., -2:] = lo + (hi - lo) / (1.0 + np.exp(-g[..., 2:]))
         return out
 
 

@@ -48,7 +48,7 @@ def load(path: str | Path):
     if header.get("format") != MODEL_FORMAT:
         raise InvalidInputError(f"{path}: model format {header.get('format')!r}, this derrt reads {MODEL_FORMAT}")
     kind = header.get("kind")
-    kinds = ("hmm", "gru")
+    kinds = ("hmm", "gru", "agents_hmm", "agents_gru")
     if kind not in kinds:
         raise InvalidInputError(f"{path}: unknown model kind {kind!r}; known kinds are {sorted(kinds)!r}")
     try:
@@ -71,9 +71,13 @@ def _model_class(kind: str):
         from .hmm import HMMSteering
 
         return HMMSteering
-    from .gru import GRUSteering  # imports torch
+    if kind == "gru":
+        from .gru import GRUSteering  # imports torch
 
-    return GRUSteering
+        return GRUSteering
+    from . import multiagent  # imports torch
+
+    return multiagent.AgentsHMMSteering if kind == "agents_hmm" else multiagent.AgentsGRUSteering
 
 
 def pretrained(name: str | None = None):

@@ -2,6 +2,9 @@
 
 A recipe collects traces from RRT* on the environment's *training* split only and
 fits the model on them; the result is what ``derrt.models.pretrained(NAME)`` loads.
+For the roundabout the traces are what the robot drove in successful RRT*
+replanning episodes (:func:`derrt.traces.collect_episode_traces`); ``n_traces``
+counts those episodes (maps) there, and ``samples`` is RRT*'s budget per replanning.
 """
 
 from __future__ import annotations
@@ -34,6 +37,18 @@ def _bug_trap_gru():
     return GRUSteering(LocalPatch(21), epochs=60, patience=8, seed=0)
 
 
+def _roundabout_gru():
+    from .multiagent import AgentsGRUSteering
+
+    return AgentsGRUSteering(epochs=60, patience=10, seed=0)
+
+
+def _roundabout_hmm():
+    from .multiagent import AgentsHMMSteering
+
+    return AgentsHMMSteering(3, seed=0)
+
+
 @dataclass(frozen=True)
 class Recipe:
     env: str
@@ -50,7 +65,16 @@ RECIPES = {
                                  "GRU 2x32, Landmarks observer with offsets, the same 200 traces", _passage_gru),
     "bug_trap_gru": Recipe("bug_trap", 1000, 10_000,
                            "CNN-GRU 2x32 over 21x21 patches, 1,000 RRT* traces of 10k iterations", _bug_trap_gru),
+    "roundabout_gru": Recipe("roundabout", 200, 100,
+                             "per-agent GRU 2x32, Agents observer, traces of 200 successful RRT* episodes "
+                             "(1-4 agents, one trace every 15 steps)", _roundabout_gru),
+    "roundabout_hmm": Recipe("roundabout", 200, 100,
+                             "per-agent 3-state HMM, Agents observer, the same traces", _roundabout_hmm),
 }
+
+#: Time steps between two traces cut from one roundabout episode (about 3 per episode, as the paper's
+#: 600 sequences from 200 maps).
+ROUNDABOUT_EVERY = 15
 
 
 def train(name: str, out: str | Path | None = None, *, n_traces: int | None = None,
@@ -70,6 +94,12 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
         if traces.env != r.env or traces.split != "train":
             raise InvalidInputError(f"{traces_in} holds {traces.env}/{traces.split} traces; "
                                     f"{name} trains on {r.env}/train")
+    elif r.env == "roundabout":
+        from ..traces import collect_episode_traces
+
+        traces = collect_episode_traces(n_traces or r.n_traces, agents=(1, 2, 3, 4), split="train",
+                                        samples_per_step=samples or r.samples, every=ROUNDABOUT_EVERY,
+                                        seed=0, n_jobs=n_jobs, progress=progress)
     else:
         traces = collect_traces(r.env, n_traces or r.n_traces, split="train", samples=samples or r.samples,
                                 seed=0, n_jobs=n_jobs, progress=progress)

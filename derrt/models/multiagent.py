@@ -1,0 +1,160 @@
+"""Per-agent sequence models: one robot-agent pair at a time, mixed over the agents.
+
+The paper's multi-agent steer plans in the robot's own space and lets a sequence
+model that watches the other agents warp it. Each model here runs **one copy of
+itself per robot-agent pair**, with shared weights: pair j sees the robot's own
+features (its step, the way to the goal) and agent j's (relative position,
+velocity, distance; :class:`derrt.observers.Agents`), and a *local* pair sees the
+robot's features with no agent. A candidate step's likelihood is the equal-weight
+mixture of the pairs' likelihoods::
+
+    p(c) = 1 / (n + 1) * (p_local(c) + sum_j p_j(c))
+
+and :class:`derrt.steering.ModelSteer` mixes that with the classic RRT* direction.
+So the model is invariant to the order of the agents and runs with any number of
+them -- 6 and 8 agents after training with at most 4 -- and training turns one
+demonstration among n agents into n + 1 pair sequences, as the paper does.
+
+- :class:`AgentsGRUSteering`: a :class:`~derrt.models.gru.GRUSteering` per pair (its
+  Gaussian head over the next step); the pairs' GRU steps run as one batched
+  NumPy step.
+- :class:`AgentsHMMSteering`: a Gaussian HMM per pair over the step (its
+  orientation and length), the distance to the goal and the distance to the agent.
+
+The cached state of a node is the pairs' states side by side, ``(n + 1) x`` the
+single model's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import InvalidInputError, InvalidTypeError
+from ..observers import Agents
+from .gru import HEAD, GRUSteering, gaussian_log_density
+from .hmm import HMMSteering
+
+
+def _agents_observer(observer) -> Agents:
+    observer = observer if observer is not None else Agents()
+    if not isinstance(observer, Agents):
+        raise InvalidTypeError(f"a per-agent model needs the derrt.observers.Agents observer, got {observer!r}")
+    return observer
+
+
+def _mixture(log_p: np.ndarray) -> np.ndarray:
+    """(k, pairs) log-likelihoods -> (k,) log of their equal-weight mixture."""
+    m = log_p.max(axis=1, keepdims=True)
+    return (m + np.log(np.exp(log_p - m).mean(axis=1, keepdims=True)))[:, 0]
+
+
+class AgentsGRUSteering(GRUSteering):
+    """A GRU per robot-agent pair (shared weights), mixed over the pairs.
+
+    Takes every :class:`GRUSteering` setting; the observer must be
+    :class:`~derrt.observers.Agents`. The mirror images of a scene are not
+    equivalent (agents circle one way), so there is no augmentation.
+    """
+
+    kind = "agents_gru"
+
+    def __init__(self, observer: Agents | None = None, **settings) -> None:
+        settings.setdefault("augment", False)
+        super().__init__(_agents_observer(observer), **settings)
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        return tuple(self.observer.pair_feature_names)
+
+    @property
+    def slot_size(self) -> int:
+        """State size of one pair."""
+        return self.layers * self.hidden + HEAD
+
+    def initial_state(self, problem, step_size: float | None = None) -> np.ndarray:
+        self._net()
+        s = problem.start
+        features = self.observer.observe(problem, s, s[None], step_size or self.step_size_)[0]
+        pairs = self.observer.n_agents(problem) + 1
+        return self.advance(np.zeros(pairs * self.slot_size), s, s, features)
+
+    def score(self, state, x_from, candidates, mu, features):
+        """The mixture over pairs of each pair's Gaussian density of the candidates' steps."""
+        heads = state.reshape(-1, self.slot_size)[:, -HEAD:]                       # (pairs, 4)
+        return _mixture(gaussian_log_density(heads[None], features[:, None, :2])), None
+
+    def advance(self, state, x_from, x_to, features):
+        self._net()
+        pairs = self.observer.pairs(features[None])[0]                            # (pairs, 11)
+        return self._step(state.reshape(len(pairs), self.slot_size), pairs).ravel()
+
+    def state_of_pair(self, state: np.ndarray, j: int) -> np.ndarray:
+        """Pair j's part of a state (0: the local pair, j >= 1: agent j - 1)."""
+        return state.reshape(-1, self.slot_size)[j]
+
+    def sequences(self, traces) -> list[np.ndarray]:
+        """Per trace, one sequence of pair observations (T + 1, 11) per pair."""
+        seqs = []
+        for i, path in enumerate(traces.paths):
+            if len(path) < 2:
+                continue
+            prev = np.vstack([path[:1], path[:-1]])
+            obs = self.observer.observe(traces.problem(i), prev, path, traces.step_size)
+            pairs = self.observer.pairs(obs).astype(np.float32)                    # (T + 1, pairs, 11)
+            seqs.extend(pairs[:, j] for j in range(pairs.shape[1]))
+        if not seqs:
+            raise InvalidInputError("the traces hold no path with at least one step")
+        return seqs
+
+
+class AgentsHMMSteering(HMMSteering):
+    """A Gaussian HMM per robot-agent pair (shared parameters), mixed over the pairs.
+
+    Emissions over ``step_along``, ``step_across`` (the step's orientation and
+    length in the frame of the way to the goal), ``goal_distance`` and
+    ``agent_distance`` (the local pair sees no agent: its distance is the
+    observer's ``reach``, as for a far agent).
+    """
+
+    kind = "agents_hmm"
+    PAIR_FEATURES = ("step_along", "step_across", "goal_distance", "agent_distance")
+
+    def __init__(self, n_states: int = 3, observer: Agents | None = None, **settings) -> None:
+        super().__init__(n_states, _agents_observer(observer), **settings)
+        names = self.observer.pair_feature_names
+        self._columns = [names.index(f) for f in self.PAIR_FEATURES]
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        return self.PAIR_FEATURES
+
+    def _pair_features(self, features: np.ndarray) -> np.ndarray:
+        return self.observer.pairs(features)[..., self._columns]                  # (m, pairs, 4)
+
+    def initial_state(self, problem, step_size: float | None = None) -> np.ndarray:
+        return np.tile(self._params().log_pi, self.observer.n_agents(problem) + 1)
+
+    def score(self, state, x_from, candidates, mu, features):
+        s = self.n_states
+        obs = self._pair_features(features)                                       # (k, pairs, 4)
+        k, pairs = obs.shape[:2]
+        joint = state.reshape(1, pairs, s) + self._log_b(obs.reshape(k * pairs, -1)).reshape(k, pairs, s)
+        m = joint.max(axis=2, keepdims=True)
+        post = np.exp(joint - m)
+        total = post.sum(axis=2, keepdims=True)
+        log_p = (np.log(total) + m)[..., 0]                                       # (k, pairs)
+        nxt = np.log(np.maximum((post / total) @ self._transition, 1e-300))       # (k, pairs, S)
+        return _mixture(log_p), nxt.reshape(k, pairs * s)
+
+    def observations(self, traces) -> tuple[np.ndarray, np.ndarray]:
+        """Every trace's pair sequences (one per pair), concatenated, plus lengths."""
+        xs = []
+        for i, path in enumerate(traces.paths):
+            if len(path) < 2:
+                continue
+            obs = self._pair_features(self.observer.observe(traces.problem(i), path[:-1], path[1:],
+                                                            traces.step_size))
+            xs.extend(obs[:, j] for j in range(obs.shape[1]))
+        if not xs:
+            raise InvalidInputError("the traces hold no path with at least one step")
+        return np.concatenate(xs), np.array([len(x) for x in xs])

@@ -1,0 +1,267 @@
+"""Planning among agents (issue #5): the Agents observer, per-agent models, roundabout traces, RRT*-joint."""
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given
+from hypothesis import strategies as st
+
+import derrt
+from derrt.envs import roundabout
+from derrt.joint import JointChecker, joint_planner, joint_problem
+from derrt.models.hmm import HMMSteering
+from derrt.models.multiagent import AgentsGRUSteering, AgentsHMMSteering
+from derrt.observers import Agents
+from derrt.traces import TraceSet, collect_episode_traces
+
+from .helpers import assert_tree_consistent
+
+
+@pytest.fixture(scope="module")
+def traces() -> TraceSet:
+    return collect_episode_traces(6, agents=(1, 3), every=20, seed=0, n_jobs=1, progress=False)
+
+
+@pytest.fixture(scope="module")
+def gru(traces) -> AgentsGRUSteering:
+    return AgentsGRUSteering(hidden=8, embed=8, epochs=3, seed=0).fit(traces)
+
+
+@pytest.fixture(scope="module")
+def hmm(traces) -> AgentsHMMSteering:
+    return AgentsHMMSteering(3, n_iter=10, seed=0).fit(traces)
+
+
+def _with_agents(problem: derrt.Problem, agents) -> derrt.Problem:
+    return derrt.Problem(problem.world, problem.start, problem.goal, goal_radius=problem.goal_radius,
+                         robot_radius=problem.robot_radius, agents=agents)
+
+
+# -- the observer -----------------------------------------------------------------------------------------------
+def test_problem_agents_are_validated_and_round_trip():
+    p = roundabout(3, "test", 0).snapshot(0)
+    assert p.agents.shape == (3, 4)
+    q = derrt.Problem.from_dict(p.to_dict())
+    np.testing.assert_array_equal(q.agents, p.agents)
+    with pytest.raises(derrt.InvalidInputError, match=r"agents must have shape \(n, 4\)"):
+        _with_agents(p, np.zeros((2, 2)))
+    with pytest.raises(derrt.InvalidInputError, match="finite"):
+        _with_agents(p, [[0.0, 0.0, np.nan, 0.0]])
+
+
+def test_observed_velocity_is_the_last_displacement_not_the_next():
+    sc = roundabout(2, "test", 3)
+    seen = sc.observed_agents(5)
+    np.testing.assert_array_equal(seen[:, :2], sc.tracks[5])
+    np.testing.assert_allclose(seen[:, 2:], sc.tracks[5] - sc.tracks[4])
+
+
+@given(st.floats(0, 2 * np.pi), st.floats(-20, 20), st.floats(-20, 20), st.integers(0, 30))
+def test_agents_features_do_not_change_when_the_scene_is_turned_and_moved(angle, dx, dy, seed):
+    rng = np.random.default_rng(seed)
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    world = derrt.World([(-200, 200), (-200, 200)])
+    start, goal = rng.uniform(-40, 40, 2), rng.uniform(-40, 40, 2)
+    agents = np.hstack([rng.uniform(-40, 40, (3, 2)), rng.normal(0, 1, (3, 2))])
+    x, pts = rng.uniform(-40, 40, 2), rng.uniform(-40, 40, (5, 2))
+    shift = np.array([dx, dy])
+
+    def moved(v):
+        return v @ rot.T + shift
+
+    a = Agents().observe(derrt.Problem(world, start, goal, agents=agents), x, pts, 6.0)
+    turned = derrt.Problem(world, moved(start), moved(goal),
+                           agents=np.hstack([moved(agents[:, :2]), agents[:, 2:] @ rot.T]))
+    b = Agents().observe(turned, moved(x), moved(pts), 6.0)
+    np.testing.assert_allclose(a, b, atol=1e-9)
+    assert a.shape == (5, 5 + 5 * 3)
+    np.testing.assert_allclose(Agents().steps(turned, moved(x), moved(pts), 6.0), b[:, :2], atol=1e-12)
+
+
+def test_pairs_hold_the_local_pair_and_one_pair_per_agent():
+    p = roundabout(3, "test", 2).snapshot(0)
+    obs = Agents(reach=4.0)
+    f = obs.observe(p, p.start, p.start[None] + [[1.0, 2.0], [-3.0, 0.5]], 6.0)
+    pairs = obs.pairs(f)
+    assert pairs.shape == (2, 4, 11)
+    np.testing.assert_array_equal(pairs[:, :, :5], np.repeat(f[:, None, :5], 4, axis=1))
+    np.testing.assert_array_equal(pairs[:, 0, 5:], np.tile([0, 0, 0, 0, 4.0, 0], (2, 1)))
+    np.testing.assert_array_equal(pairs[:, 2, 5:10], f[:, 10:15])
+    assert (pairs[:, 1:, 10] == 1).all()
+    assert (pairs[:, :, 9] <= 4.0).all()
+    alone = derrt.Problem(p.world, p.start, p.goal)               # no agents: only the local pair
+    assert obs.pairs(obs.observe(alone, p.start, p.start[None] + 1.0, 6.0)).shape == (1, 1, 11)
+
+
+# -- per-agent models -------------------------------------------------------------------------------------------
+def _candidates(p: derrt.Problem, k: int = 12, seed: int = 0) -> np.ndarray:
+    return p.start + np.random.default_rng(seed).uniform(-6, 6, (k, 2))
+
+
+@pytest.mark.parametrize("which", ["gru", "hmm"])
+def test_per_agent_models_are_invariant_to_the_order_of_the_agents(which, request):
+    model = request.getfixturevalue(which)
+    p = roundabout(5, "test", 4).snapshot(7)
+    cands = _candidates(p)
+    perm = np.array([3, 0, 4, 1, 2])
+    q = _with_agents(p, p.agents[perm])
+    scores = []
+    for prob in (p, q):
+        state = model.initial_state(prob, 6.0)
+        # a two-step path, then score the candidates from its end
+        for a, b in ((prob.start, prob.start + [2.0, 1.0]), (prob.start + [2.0, 1.0], prob.start + [5.0, 0.0])):
+            state = model.advance(state, a, b, model.observer.observe(prob, a, b[None], 6.0)[0])
+        x = prob.start + [5.0, 0.0]
+        feats = (model.observe_candidates if which == "gru" else model.observer.observe)(prob, x, cands, 6.0)
+        log_p, _ = model.score(state, x, cands, None, feats)
+        scores.append(log_p)
+    np.testing.assert_allclose(scores[0], scores[1], rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("which", ["gru", "hmm"])
+@pytest.mark.parametrize("n", [0, 1, 6, 8])
+def test_per_agent_models_plan_with_any_number_of_agents(which, n, request):
+    model = request.getfixturevalue(which)
+    p = roundabout(n, "test", 1).snapshot(0)
+    r = derrt.plan(p, model=model, max_samples=150, step_size=6.0, seed=0)
+    assert_tree_consistent(p, r.tree)
+    steer = derrt.steering.ModelSteer(model, k=8)
+    derrt.plan(p, steer=steer, max_samples=100, step_size=6.0, seed=1)
+    assert steer.states.shape[1] == (n + 1) * (model.slot_size if which == "gru" else model.n_states)
+
+
+def test_per_agent_hmm_scores_the_mixture_of_one_hmm_per_pair(hmm):
+    p = roundabout(3, "test", 5).snapshot(2)
+    single = HMMSteering(3)                                      # the same parameters, one pair at a time
+    single._set_params(hmm.params_)
+    cands = _candidates(p, seed=3)
+    feats = hmm.observer.observe(p, p.start, cands, 6.0)
+    log_p, nxt = hmm.score(hmm.initial_state(p), p.start, cands, None, feats)
+    pairs = hmm._pair_features(feats)                            # (k, 4 pairs, 4)
+    per_pair = [single.score(single.initial_state(p), p.start, cands, None, pairs[:, j]) for j in range(4)]
+    ref = np.log(np.mean([np.exp(lp) for lp, _ in per_pair], axis=0))
+    np.testing.assert_allclose(log_p, ref, rtol=1e-9)
+    np.testing.assert_allclose(nxt.reshape(len(cands), 4, 3), np.stack([s for _, s in per_pair], axis=1))
+
+
+def test_per_agent_gru_states_match_the_trained_net_on_every_pair(gru, traces):
+    i = int(np.argmax([c for c in traces.columns["n_agents"]]))
+    prob, path = traces.problem(i), traces.paths[i]
+    assert np.array_equal(prob.start, path[0])
+    state = gru.initial_state(prob, traces.step_size)
+    for a, b in zip(path[:-1], path[1:]):
+        state = gru.advance(state, a, b, gru.observer.observe(prob, a, b[None], traces.step_size)[0])
+    seqs = gru.sequences(TraceSet(traces.env, traces.split, [path], [traces.seeds[i]], traces.step_size,
+                                  columns={k: [v[i]] for k, v in traces.columns.items()}))
+    assert len(seqs) == traces.columns["n_agents"][i] + 1
+    with torch.no_grad():
+        for j, seq in enumerate(seqs):
+            g, h = gru.net_(torch.from_numpy(seq)[None])
+            np.testing.assert_allclose(gru.state_of_pair(state, j)[-4:], g[0, -1].numpy(), atol=1e-5)
+            np.testing.assert_allclose(gru.state_of_pair(state, j)[:-4], h[:, 0].reshape(-1).numpy(), atol=1e-5)
+
+
+@pytest.mark.parametrize("which", ["gru", "hmm"])
+def test_per_agent_models_save_and_load(which, request, tmp_path):
+    model = request.getfixturevalue(which)
+    model.save(tmp_path / "m.npz")
+    back = derrt.models.load(tmp_path / "m.npz")
+    assert type(back) is type(model) and back.observer.reach == model.observer.reach
+    p = roundabout(4, "test", 0).snapshot(0)
+    np.testing.assert_allclose(back.initial_state(p, 6.0), model.initial_state(p, 6.0))
+
+
+def test_per_agent_models_need_the_agents_observer():
+    with pytest.raises(derrt.InvalidTypeError, match="Agents observer"):
+        AgentsHMMSteering(3, derrt.observers.Landmarks())
+    with pytest.raises(derrt.InvalidTypeError, match="Agents observer"):
+        AgentsGRUSteering(derrt.observers.LocalPatch(21))
+
+
+def test_shipped_roundabout_models_load_and_drive_an_episode():
+    from derrt.models import pretrained
+
+    for name, cls in (("roundabout_gru", AgentsGRUSteering), ("roundabout_hmm", AgentsHMMSteering)):
+        model = pretrained(name)
+        assert isinstance(model, cls) and model.step_size_ == 6.0
+        sc = roundabout(8, "test", 0, time_limit=15)            # more agents than any training map
+        a, b = derrt.simulate(sc, model, seed=2), derrt.simulate(sc, model, seed=2)
+        assert np.array_equal(a.path, b.path) and a.outcome in ("collision", "timeout", "success")
+
+
+# -- traces -----------------------------------------------------------------------------------------------------
+def test_roundabout_traces_come_from_successful_episodes_and_round_trip(traces, tmp_path):
+    assert traces.env == "roundabout" and traces.split == "train" and traces.meta["maps"] == 6
+    assert set(traces.columns["n_agents"]) <= {1, 3}
+    for i, path in enumerate(traces.paths):
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        assert (steps <= traces.step_size + 1e-9).all() and len(path) <= 9
+        p = traces.problem(i)
+        assert len(p.agents) == traces.columns["n_agents"][i]
+    traces.save(tmp_path / "t.npz")
+    back = TraceSet.load(tmp_path / "t.npz")
+    assert back.columns == traces.columns
+    np.testing.assert_array_equal(back.problem(3).agents, traces.problem(3).agents)
+
+
+# -- RRT*-joint -------------------------------------------------------------------------------------------------
+def _dense_valid(checker: JointChecker, a: np.ndarray, b: np.ndarray, centre, radius, slack: float) -> bool:
+    """Reference: sample the joint motion densely; every body off the disc, every pair apart."""
+    s = np.linspace(0.0, 1.0, 2001)[:, None]
+    x = (a + s * (b - a)).reshape(len(s), checker.bodies, 2)
+    r = checker.radii
+    if (np.linalg.norm(x - centre, axis=2) < radius + r - slack).any():
+        return False
+    for i, j in checker._pairs:
+        if (np.linalg.norm(x[:, i] - x[:, j], axis=1) < r[i] + r[j] - slack).any():
+            return False
+    return True
+
+
+@given(st.integers(0, 10_000))
+def test_joint_motions_are_valid_exactly_when_dense_sampling_finds_no_contact(seed):
+    rng = np.random.default_rng(seed)
+    sc = roundabout(3, "test", seed % 7)
+    problem, checker = joint_problem(sc, 0, sc.problem.start)
+    a = problem.start + rng.normal(0, 3, problem.dim)
+    b = a + rng.normal(0, 8, problem.dim)
+    if not (problem.world.in_bounds(a[None])[0] and problem.world.in_bounds(b[None])[0]):
+        return
+    ok = bool(checker.motions_valid(a[None], b[None])[0])
+    if ok:
+        assert _dense_valid(checker, a, b, sc.centre, sc.obstacle_radius, slack=1e-6)
+    else:
+        assert not _dense_valid(checker, a, b, sc.centre, sc.obstacle_radius, slack=-1e-3)
+
+
+def test_rrt_joint_plans_valid_joint_paths_and_the_robot_drives_its_part():
+    sc = roundabout(4, "test", 3)
+    problem, checker = joint_problem(sc, 0, sc.problem.start)
+    assert problem.dim == 10 and problem.goal_coordinates == 2
+    r = derrt.plan(problem, max_samples=1500, step_size=6.0 * np.sqrt(5), seed=0, checker=checker)
+    assert len(r.path) >= 2 and np.array_equal(r.path[0], problem.start)
+    for a, b in zip(r.path[:-1], r.path[1:]):
+        assert _dense_valid(checker, a, b, sc.centre, sc.obstacle_radius, slack=1e-6)
+    assert r.goal_distance == pytest.approx(np.linalg.norm(r.path[-1, :2] - sc.problem.goal))
+    robot = joint_planner(sc, 0, sc.problem.start, 1500, 0)
+    np.testing.assert_array_equal(robot, r.path[:, :2])
+    short = roundabout(4, "test", 3, time_limit=4)
+    ep = derrt.simulate(short, samples_per_step=300, seed=1, planner=joint_planner)
+    assert ep.steps <= 4 and np.array_equal(ep.path, derrt.simulate(short, samples_per_step=300, seed=1,
+                                                                      planner=joint_planner).path)
+
+
+def test_bodies_overlapping_at_the_start_of_a_replanning_are_exempt():
+    sc = roundabout(2, "test", 0)
+    tracks = sc.tracks.copy()
+    tracks[0, 1] = tracks[0, 0] + [1.0, 0.0]                     # two agents overlap at t = 0
+    import dataclasses
+
+    problem, checker = joint_problem(dataclasses.replace(sc, tracks=tracks), 0, sc.problem.start)
+    assert checker.state_valid(problem.start)
+    assert [1, 2] not in checker._pairs.tolist() and [0, 1] in checker._pairs.tolist()
+
+
+def test_simulate_takes_a_model_or_a_planner_not_both(gru):
+    with pytest.raises(derrt.InvalidInputError, match="either model= or planner="):
+        derrt.simulate(roundabout(2), gru, planner=joint_planner)
