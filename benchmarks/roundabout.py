@@ -16,8 +16,8 @@ Success rate with a 95% Wilson interval; path length as mean ± standard error o
 the successful episodes (the paper's statistic). DeRRT*'s settings (k, classic
 weight) were chosen on the val split with 2 and 4 agents (``--sweep``), never on test.
 
-    python benchmarks/roundabout.py                 # 100 episodes per agent count (joint: --joint-runs)
-    python benchmarks/roundabout.py --quick         # 10 per agent count, about a minute
+    python benchmarks/roundabout.py                 # 100 episodes per agent count, 50 for RRT*-joint
+    python benchmarks/roundabout.py --quick         # 8 per agent count (joint: 1), about a minute
     python benchmarks/roundabout.py --sweep gru     # settings on val seeds
 """
 
@@ -40,7 +40,7 @@ AGENTS = (2, 4, 6, 8)
 PLANNERS = ("RRT*", "DeRRT*/HMM", "DeRRT*/GRU", "RRT*-joint")
 MODELS = {"DeRRT*/HMM": "roundabout_hmm", "DeRRT*/GRU": "roundabout_gru"}
 #: (k, classic weight) per model, chosen on val with 2 and 4 agents (--sweep; docs/benchmarks.md).
-SETTINGS = {"DeRRT*/HMM": (10, 0.2), "DeRRT*/GRU": (10, 0.2)}
+SETTINGS = {"DeRRT*/HMM": (20, 0.2), "DeRRT*/GRU": (40, 0.2)}
 SAMPLES = {"RRT*": 100, "DeRRT*/HMM": 100, "DeRRT*/GRU": 100, "RRT*-joint": 5000}
 PAPER = {"RRT*": (0.82, 0.68, 0.22, 0.26), "DeRRT*/HMM": (1.00, 0.54, 0.30, 0.46),
          "DeRRT*/GRU": (1.00, 0.90, 0.33, 0.18), "RRT*-joint": (0.98, 0.46, 0.40, 0.00)}
@@ -164,10 +164,10 @@ def sweep(which: str, runs: int, jobs: int) -> int:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="10 episodes per agent count (joint: 2)")
+    ap.add_argument("--quick", action="store_true", help="8 episodes per agent count (joint: 1)")
     ap.add_argument("--runs", type=int, default=100, help="test episodes per agent count")
-    ap.add_argument("--joint-runs", type=int, default=None,
-                    help="test episodes per agent count for RRT*-joint (default: --runs)")
+    ap.add_argument("--joint-runs", type=int, default=50,
+                    help="test episodes per agent count for RRT*-joint (default 50: ~20 s each)")
     ap.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated subset of the planners")
     ap.add_argument("--sweep", choices=("hmm", "gru"), default=None)
     ap.add_argument("--jobs", type=int, default=-1)
@@ -182,8 +182,8 @@ def main() -> int:
     unknown = sorted(set(planners) - set(PLANNERS))
     if unknown:
         ap.error(f"unknown planners {unknown}; choose from {list(PLANNERS)}")
-    runs = 10 if args.quick else args.runs
-    joint_runs = 2 if args.quick else (args.joint_runs or runs)
+    runs = 8 if args.quick else args.runs
+    joint_runs = 1 if args.quick else min(args.joint_runs, runs)
     todo = [(p, n, i) for p in planners for n in AGENTS for i in range(joint_runs if p == "RRT*-joint" else runs)]
     # the slow joint episodes first, so the workers finish together
     todo.sort(key=lambda job: job[0] != "RRT*-joint")

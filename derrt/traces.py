@@ -156,13 +156,14 @@ def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000
 
 
 def _episode_traces(n_agents: int, split: str, seed: int, samples_per_step: int, every: int,
-                    horizon: int) -> list[tuple[int, np.ndarray]]:
-    """(t0, trace) pairs cut from one RRT* episode of the roundabout, if it succeeded."""
+                    horizon: int, foresight: int) -> list[tuple[int, np.ndarray]]:
+    """(t0, trace) pairs cut from one teacher episode of the roundabout, if it succeeded."""
     from .envs.roundabout import roundabout
-    from .episodes import simulate
+    from .episodes import ForesightPlanner, simulate
 
     scenario = roundabout(n_agents, split, seed)
-    episode = simulate(scenario, samples_per_step=samples_per_step, seed=seed)
+    teacher = ForesightPlanner(foresight) if foresight else None
+    episode = simulate(scenario, samples_per_step=samples_per_step, seed=seed, planner=teacher)
     if not episode.success:
         return []
     p = scenario.problem
@@ -176,13 +177,15 @@ def _episode_traces(n_agents: int, split: str, seed: int, samples_per_step: int,
 
 
 def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train", samples_per_step: int = 100,
-                           every: int = 10, horizon: int = 8, seed: int = 0, n_jobs: int = -1,
-                           progress: bool = True) -> TraceSet:
-    """Training traces among moving agents: what the robot did in successful RRT* episodes.
+                           every: int = 10, horizon: int = 8, foresight: int = 6, seed: int = 0,
+                           n_jobs: int = -1, progress: bool = True) -> TraceSet:
+    """Training traces among moving agents: what the robot did in successful teacher episodes.
 
-    Runs :func:`derrt.simulate` (RRT* replanning with ``samples_per_step``) on the
-    roundabout's ``split`` instances ``seed, seed + 1, ...`` -- instance i with
-    ``agents[i % len(agents)]`` agents -- until ``n_maps`` episodes succeed. From each
+    Runs :func:`derrt.simulate` on the roundabout's ``split`` instances ``seed, seed + 1,
+    ...`` -- instance i with ``agents[i % len(agents)]`` agents -- until ``n_maps``
+    episodes succeed. The teacher replans with RRT* (``samples_per_step``) among the
+    agents' next ``foresight`` steps (:class:`derrt.episodes.ForesightPlanner`;
+    ``foresight=0``: the plain snapshot, like the RRT* baseline). From each
     it cuts a trace every ``every`` time steps: the path the robot actually drove from
     there, resampled to the planner's step and cut to ``horizon`` steps, paired with
     the snapshot the robot saw at that time (``columns["t0"]``). So the traces show
@@ -190,7 +193,7 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
     way a replanning robot observes them.
     """
     for name, v, low in (("n_maps", n_maps, 1), ("samples_per_step", samples_per_step, 1), ("every", every, 1),
-                         ("horizon", horizon, 2), ("seed", seed, 0)):
+                         ("horizon", horizon, 2), ("foresight", foresight, 0), ("seed", seed, 0)):
         _validate.integer(name, v, minimum=low)
     agents = [_validate.integer("agents", a, minimum=0) for a in agents]
     if not agents:
@@ -210,7 +213,7 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
         if attempts > 20 * n_maps:
             raise InvalidInputError(f"only {maps} of {attempts} roundabout episodes succeeded")
         results = Parallel(n_jobs=n_jobs)(
-            delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon)
+            delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon, foresight)
             for s in batch)
         for s, cut in zip(batch, results):
             if cut and maps < n_maps:
@@ -222,6 +225,6 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
                     n_agents.append(agents[s % len(agents)])
                     t0s.append(t0)
     bar.close()
-    meta = {"samples_per_step": samples_per_step, "attempts": attempts, "maps": maps}
+    meta = {"samples_per_step": samples_per_step, "attempts": attempts, "maps": maps, "foresight": foresight}
     return TraceSet("roundabout", split, paths, seeds, float(STEP_SIZE), meta,
                     columns={"n_agents": n_agents, "t0": t0s})

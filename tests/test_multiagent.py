@@ -265,3 +265,21 @@ def test_bodies_overlapping_at_the_start_of_a_replanning_are_exempt():
 def test_simulate_takes_a_model_or_a_planner_not_both(gru):
     with pytest.raises(derrt.InvalidInputError, match="either model= or planner="):
         derrt.simulate(roundabout(2), gru, planner=joint_planner)
+
+
+def test_the_foresight_teacher_keeps_out_of_where_the_agents_are_about_to_be():
+    from shapely.geometry import LineString, Point
+
+    from derrt.episodes import ForesightPlanner
+
+    sc = roundabout(4, "test", 2)
+    path = ForesightPlanner(6)(sc, 0, sc.problem.start, 300, 0)
+    assert len(path) >= 2 and np.array_equal(path[0], sc.problem.start)
+    tracks = [LineString(sc.tracks[:7, a]) for a in range(4)]
+    clear = sc.agent_radius + sc.problem.robot_radius - 0.05           # the capsules are polygons
+    for a, b in zip(path[:-1], path[1:]):
+        for s in np.linspace(0.0, 1.0, 25):
+            q = Point(*(a + s * (b - a)))
+            assert min(t.distance(q) for t in tracks) >= clear
+    with pytest.raises(derrt.InvalidInputError, match="horizon must be >= 1"):
+        ForesightPlanner(0)

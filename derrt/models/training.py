@@ -2,9 +2,10 @@
 
 A recipe collects traces from RRT* on the environment's *training* split only and
 fits the model on them; the result is what ``derrt.models.pretrained(NAME)`` loads.
-For the roundabout the traces are what the robot drove in successful RRT*
-replanning episodes (:func:`derrt.traces.collect_episode_traces`); ``n_traces``
-counts those episodes (maps) there, and ``samples`` is RRT*'s budget per replanning.
+For the roundabout the traces are what the robot drove in successful episodes of
+a teacher that replans with RRT* knowing the agents' next 6 moves
+(:func:`derrt.traces.collect_episode_traces`); ``n_traces`` counts those episodes
+(maps) there, and ``samples`` is RRT*'s budget per replanning.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def _bug_trap_gru():
 def _roundabout_gru():
     from .multiagent import AgentsGRUSteering
 
-    return AgentsGRUSteering(epochs=60, patience=10, seed=0)
+    return AgentsGRUSteering(epochs=200, patience=10, seed=0)
 
 
 def _roundabout_hmm():
@@ -66,8 +67,8 @@ RECIPES = {
     "bug_trap_gru": Recipe("bug_trap", 1000, 10_000,
                            "CNN-GRU 2x32 over 21x21 patches, 1,000 RRT* traces of 10k iterations", _bug_trap_gru),
     "roundabout_gru": Recipe("roundabout", 200, 100,
-                             "per-agent GRU 2x32, Agents observer, traces of 200 successful RRT* episodes "
-                             "(1-4 agents, one trace every 15 steps)", _roundabout_gru),
+                             "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
+                             "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)", _roundabout_gru),
     "roundabout_hmm": Recipe("roundabout", 200, 100,
                              "per-agent 3-state HMM, Agents observer, the same traces", _roundabout_hmm),
 }
