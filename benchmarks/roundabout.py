@@ -19,6 +19,7 @@ weight) were chosen on the val split with 2 and 4 agents (``--sweep``), never on
     python benchmarks/roundabout.py                 # 100 episodes per agent count, 50 for RRT*-joint
     python benchmarks/roundabout.py --quick         # 8 per agent count (joint: 1), about a minute
     python benchmarks/roundabout.py --sweep gru     # settings on val seeds
+    python benchmarks/roundabout.py --ablation      # the GRU blind to the agents; the training teacher
 """
 
 from __future__ import annotations
@@ -162,6 +163,61 @@ def sweep(which: str, runs: int, jobs: int) -> int:
     return 0
 
 
+def ablation_one(what: str, n: int, split: str, i: int) -> bool:
+    """One episode of the ablation: the GRU seeing / not seeing the agents, or the teacher."""
+    import dataclasses
+
+    from derrt.envs.roundabout import Roundabout
+    from derrt.episodes import ForesightPlanner
+
+    sc = roundabout(n, split, i)
+    if what == "teacher":
+        return derrt.simulate(sc, samples_per_step=100, seed=i, planner=ForesightPlanner(6)).success
+    if what == "rrt":
+        return derrt.simulate(sc, samples_per_step=100, seed=i).success
+    if what == "gru blind":
+        class Blind(Roundabout):
+            def snapshot(self, t, position=None):
+                p = super().snapshot(t, position)
+                p.agents = None          # the agents stay obstacles in the snapshot, but the model sees none
+                return p
+
+        sc = Blind(**{f.name: getattr(sc, f.name) for f in dataclasses.fields(sc)})
+    cache = ablation_one.__dict__.setdefault("models", {})
+    model = cache.setdefault("gru", derrt.models.pretrained("roundabout_gru"))
+    k, weight = SETTINGS["DeRRT*/GRU"]
+    return derrt.simulate(sc, model, samples_per_step=100, seed=i, k=k, classic_weight=weight).success
+
+
+def ablation(runs: int, jobs: int) -> int:
+    """Does the GRU use the agents (val)? Does the teacher beat plain RRT* (train)?"""
+    from joblib import Parallel, delayed
+
+    t0 = time.perf_counter()
+    cases = [("gru", "val", VAL_SEEDS), ("gru blind", "val", VAL_SEEDS), ("rrt", "train", 0),
+             ("teacher", "train", 0)]
+    counts = {"gru": (2, 4, 6), "gru blind": (2, 4, 6), "rrt": (2, 4), "teacher": (2, 4)}
+    jobs_list = [(w, n, sp, s0 + i) for w, sp, s0 in cases for n in counts[w] for i in range(runs)]
+    ok = Parallel(n_jobs=jobs)(delayed(ablation_one)(w, n, sp, i) for w, n, sp, i in jobs_list)
+    md = [f"## Roundabout ablations ({runs} episodes per cell)\n",
+          "Command: `python benchmarks/roundabout.py --ablation`. DeRRT*/GRU with the shipped model and "
+          "its settings on **val**, seeing the agents or not (they stay obstacles in the snapshot either "
+          "way); the training teacher (RRT* among the agents' next 6 moves) against plain RRT* on "
+          "**train** instances.\n",
+          "| planner | split | " + " | ".join(f"{n} agents" for n in (2, 4, 6)) + " |", "|---|---|---:|---:|---:|"]
+    for w, sp, _ in cases:
+        cells = []
+        for n in (2, 4, 6):
+            got = [o for (w2, n2, _, _), o in zip(jobs_list, ok) if w2 == w and n2 == n]
+            cells.append(f"{np.mean(got):.2f}" if got else "—")
+        md.append(f"| {w} | {sp} | " + " | ".join(cells) + " |")
+    md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
+    text = "\n".join(md) + "\n"
+    (RESULTS / "roundabout_ablation.md").write_text(text)
+    print(text)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="8 episodes per agent count (joint: 1)")
@@ -170,6 +226,7 @@ def main() -> int:
                     help="test episodes per agent count for RRT*-joint (default 50: ~20 s each)")
     ap.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated subset of the planners")
     ap.add_argument("--sweep", choices=("hmm", "gru"), default=None)
+    ap.add_argument("--ablation", action="store_true", help="the GRU blind to the agents; the teacher")
     ap.add_argument("--jobs", type=int, default=-1)
     args = ap.parse_args()
     from joblib import Parallel, delayed
@@ -177,6 +234,8 @@ def main() -> int:
     RESULTS.mkdir(exist_ok=True)
     if args.sweep:
         return sweep(args.sweep, 24, args.jobs)
+    if args.ablation:
+        return ablation(40, args.jobs)
     t0 = time.perf_counter()
     planners = [p for p in args.planners.split(",") if p]
     unknown = sorted(set(planners) - set(PLANNERS))
