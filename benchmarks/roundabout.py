@@ -184,7 +184,9 @@ def ablation_one(what: str, n: int, split: str, i: int) -> bool:
 
         sc = Blind(**{f.name: getattr(sc, f.name) for f in dataclasses.fields(sc)})
     cache = ablation_one.__dict__.setdefault("models", {})
-    model = cache.setdefault("gru", derrt.models.pretrained("roundabout_gru"))
+    if "gru" not in cache:
+        cache["gru"] = derrt.models.pretrained("roundabout_gru")
+    model = cache["gru"]
     k, weight = SETTINGS["DeRRT*/GRU"]
     return derrt.simulate(sc, model, samples_per_step=100, seed=i, k=k, classic_weight=weight).success
 

@@ -70,6 +70,22 @@ def advance_along(path: np.ndarray, distance: float) -> np.ndarray:
     return path[-1].copy()
 
 
+def _checked_plan(path, x: np.ndarray, t: int) -> np.ndarray:
+    """A planner's output: an (m, 2) path from x (or empty, to wait)."""
+    try:
+        path = np.asarray(path, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTypeError(f"the planner must return an (m, 2) array, got {type(path).__name__}") from None
+    if path.size == 0:
+        return np.empty((0, 2))
+    if path.ndim != 2 or path.shape[1] != 2 or not np.isfinite(path).all():
+        raise InvalidInputError(f"the planner must return a finite (m, 2) path, got shape {path.shape} at t = {t}")
+    if not np.allclose(path[0], x, atol=1e-9):
+        raise InvalidInputError(f"the planner's path starts at {path[0].tolist()}, not at the robot's "
+                                f"position {x.tolist()} (t = {t})")
+    return path
+
+
 class ForesightPlanner:
     """A privileged planner for demonstrations: RRT* that knows the agents' next moves.
 
@@ -124,6 +140,12 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     seed = _validate.integer("seed", seed, minimum=0)
     if planner is not None and model is not None:
         raise InvalidInputError("pass either model= or planner=, not both")
+    if model is not None:
+        from .models.base import SequenceModel
+
+        if not isinstance(model, SequenceModel):
+            raise InvalidTypeError(
+                f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}")
     steer = None if model is None else ModelSteer(model, k=k, classic_weight=classic_weight)
     p = scenario.problem
     static = make_checker(p.world, p.robot_radius)
@@ -135,7 +157,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
         agents = scenario.tracks[t]
         t0 = time.perf_counter()
         if planner is not None:
-            plan_path = np.asarray(planner(scenario, t, x, samples_per_step, seed * 100_003 + t), dtype=float)
+            plan_path = _checked_plan(planner(scenario, t, x, samples_per_step, seed * 100_003 + t), x, t)
         else:
             result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
                           step_size=scenario.step_size, seed=seed * 100_003 + t)

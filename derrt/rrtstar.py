@@ -121,6 +121,8 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         checker = make_checker(problem.world, problem.robot_radius, collision)
     elif not isinstance(checker, CollisionChecker):
         raise InvalidTypeError(f"checker must be a derrt CollisionChecker, got {type(checker).__name__}")
+    elif checker.world.dim != problem.dim:
+        raise InvalidInputError(f"the checker's world has dim {checker.world.dim}, the problem dim {problem.dim}")
     step = config.step_size
     if step is None and model is not None:   # a model steers in the steps it was trained on
         step = getattr(model, "step_size_", None)
@@ -159,7 +161,8 @@ class RRTStar:
         self.tree = tree
         if not checker.state_valid(p.start):
             return self._result(Status.INVALID_START, tree, None, 0, 0, 0, 0.0, None)
-        if not checker.state_valid(p.goal):
+        # a goal that constrains only some coordinates has no single goal state to check
+        if p.goal_coordinates is None and not checker.state_valid(p.goal):
             return self._result(Status.INVALID_GOAL, tree, None, 0, 0, 0, 0.0, None)
 
         rng = np.random.default_rng(cfg.seed)

@@ -61,6 +61,11 @@ class TraceSet:
         if self.env == "roundabout":
             from .envs.roundabout import roundabout
 
+            missing = [c for c in ("n_agents", "t0") if len(self.columns.get(c, ())) != len(self.paths)]
+            if missing:
+                raise InvalidInputError(f"roundabout traces need the columns {missing} (one value per trace): "
+                                        "which snapshot each trace starts from")
+
             scenario = roundabout(int(self.columns["n_agents"][i]), self.split, self.seeds[i])
             return scenario.snapshot(int(self.columns["t0"][i]), self.paths[i][0])
         return ENVS[self.env](self.split, self.seeds[i]).problem
@@ -213,8 +218,8 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
         if attempts > 20 * n_maps:
             raise InvalidInputError(f"only {maps} of {attempts} roundabout episodes succeeded")
         results = Parallel(n_jobs=n_jobs)(
-            delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon, foresight)
-            for s in batch)
+            delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon,
+                                     foresight) for s in batch)
         for s, cut in zip(batch, results):
             if cut and maps < n_maps:
                 maps += 1

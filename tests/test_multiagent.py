@@ -50,10 +50,22 @@ def test_problem_agents_are_validated_and_round_trip():
 
 
 def test_observed_velocity_is_the_last_displacement_not_the_next():
+    import dataclasses
+
     sc = roundabout(2, "test", 3)
     seen = sc.observed_agents(5)
     np.testing.assert_array_equal(seen[:, :2], sc.tracks[5])
     np.testing.assert_allclose(seen[:, 2:], sc.tracks[5] - sc.tracks[4])
+    # at t = 0 (and at any t) nothing after t enters: change the future, see the same
+    for t in (0, 5):
+        future = sc.tracks.copy()
+        future[t + 1:] += 3.0
+        np.testing.assert_array_equal(dataclasses.replace(sc, tracks=future).observed_agents(t),
+                                      sc.observed_agents(t))
+    v0 = sc.observed_agents(0)[:, 2:]
+    assert (np.linalg.norm(v0, axis=1) > 0.9).all()                   # moving at their starting speed
+    rel = sc.tracks[0] - sc.centre
+    assert (rel[:, 0] * v0[:, 1] - rel[:, 1] * v0[:, 0] > 0).all()     # counter-clockwise
 
 
 @given(st.floats(0, 2 * np.pi), st.floats(-20, 20), st.floats(-20, 20), st.integers(0, 30))
@@ -283,3 +295,53 @@ def test_the_foresight_teacher_keeps_out_of_where_the_agents_are_about_to_be():
             assert min(t.distance(q) for t in tracks) >= clear
     with pytest.raises(derrt.InvalidInputError, match="horizon must be >= 1"):
         ForesightPlanner(0)
+
+
+def test_simulate_rejects_a_model_that_is_not_a_sequence_model():
+    with pytest.raises(derrt.InvalidTypeError, match="model must be a derrt sequence model"):
+        derrt.simulate(roundabout(2), model="gru")
+
+
+def test_derrt_train_retrains_a_roundabout_model_from_saved_traces(traces, tmp_path):
+    from derrt.models.training import train
+
+    traces.save(tmp_path / "traces.npz")
+    model, used = train("roundabout_hmm", tmp_path / "hmm.npz", traces_in=tmp_path / "traces.npz", progress=False)
+    assert isinstance(model, AgentsHMMSteering) and len(used) == len(traces)
+    assert isinstance(derrt.models.load(tmp_path / "hmm.npz"), AgentsHMMSteering)
+
+
+def test_plain_models_refuse_the_agents_observer():
+    with pytest.raises(derrt.InvalidTypeError, match="AgentsHMMSteering"):
+        HMMSteering(3, Agents())
+    with pytest.raises(derrt.InvalidTypeError, match="AgentsGRUSteering"):
+        derrt.models.GRUSteering(Agents())
+
+
+def test_simulate_checks_what_a_planner_returns():
+    sc = roundabout(2, "test", 0, time_limit=3)
+    with pytest.raises(derrt.InvalidInputError, match="not at the robot's position"):
+        derrt.simulate(sc, planner=lambda sc, t, x, n, s: np.array([x + 50.0, x + 51.0]))
+    with pytest.raises(derrt.InvalidInputError, match=r"\(m, 2\) path"):
+        derrt.simulate(sc, planner=lambda sc, t, x, n, s: np.zeros((3, 10)))
+    waited = derrt.simulate(sc, planner=lambda sc, t, x, n, s: np.empty((0, 2)))
+    assert np.array_equal(waited.path[-1], sc.problem.start)
+
+
+def test_a_checker_of_another_dimension_is_refused():
+    sc = roundabout(2, "test", 0)
+    _, checker = joint_problem(sc, 0, sc.problem.start)
+    with pytest.raises(derrt.InvalidInputError, match="dim 6, the problem dim 2"):
+        derrt.plan(sc.problem, checker=checker)
+
+
+def test_roundabout_traces_without_their_columns_are_refused(traces):
+    bare = TraceSet(traces.env, traces.split, traces.paths, traces.seeds, traces.step_size)
+    with pytest.raises(derrt.InvalidInputError, match="columns"):
+        bare.problem(0)
+
+
+def test_the_gru_holds_out_whole_episodes_for_early_stopping(traces):
+    model = AgentsGRUSteering(hidden=8, embed=8, epochs=1)
+    seqs, groups = model.sequence_groups(traces)
+    assert len(seqs) == sum(n + 1 for n in traces.columns["n_agents"]) and set(groups) == set(traces.seeds)

@@ -53,6 +53,7 @@ class Roundabout:
     centre: np.ndarray               # the obstacle's centre (2,)
     obstacle_radius: float
     tracks: np.ndarray               # (time_limit + 1, n_agents, 2) agent positions per step
+    before: np.ndarray | None = None  # (n_agents, 2) positions one step before t = 0 (their undrifted orbits)
     agent_radius: float = AGENT_RADIUS
     robot_speed: float = ROBOT_SPEED
     step_size: float = STEP_SIZE
@@ -73,9 +74,13 @@ class Roundabout:
 
     def observed_agents(self, t: int) -> np.ndarray:
         """(n_agents, 4): what the robot sees at time t -- each agent's position and its
-        last displacement (the step from t - 1 to t; at t = 0 the one that follows)."""
+        last displacement (the step from t - 1 to t; at t = 0 from ``before``, where it
+        was on its orbit a step earlier). Nothing after t enters."""
         t = min(max(t, 0), self.time_limit)
-        before = self.tracks[t - 1] if t > 0 else self.tracks[0] - self.velocities(0)
+        if t > 0:
+            before = self.tracks[t - 1]
+        else:
+            before = self.before if self.before is not None else self.tracks[0]   # unknown: standing
         return np.hstack([self.tracks[t], self.tracks[t] - before])
 
     def snapshot(self, t: int, position=None) -> Problem:
@@ -103,16 +108,17 @@ def roundabout(n_agents: int = 4, split: str = "test", seed: int = 0, *,
     way = np.array([np.cos(phi), np.sin(phi)])
     start, goal = centre - d * way, centre + d * way
     problem = Problem(world, start, goal, goal_radius=GOAL_RADIUS, robot_radius=ROBOT_RADIUS)
-    tracks = _agent_tracks(rng, n_agents, centre, r_obs, time_limit, start)
+    tracks, before = _agent_tracks(rng, n_agents, centre, r_obs, time_limit, start)
     meta = {"split": split, "seed": seed, "n_agents": n_agents}
-    return Roundabout(f"roundabout/{n_agents}/{split}/{seed}", problem, centre, r_obs, tracks,
+    return Roundabout(f"roundabout/{n_agents}/{split}/{seed}", problem, centre, r_obs, tracks, before,
                       agent_radius=AGENT_RADIUS, metadata=meta)
 
 
 def _agent_tracks(rng: np.random.Generator, n: int, centre: np.ndarray, r_obs: float, steps: int,
-                  start: np.ndarray) -> np.ndarray:
+                  start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Counter-clockwise orbits with bounded random drift of angular speed and radius;
-    no agent starts within 8 units of the robot."""
+    no agent starts within 8 units of the robot. Also returns where each agent was a
+    step before t = 0 on its starting orbit (no drift: nothing drawn after t = 0)."""
     r_min, r_max = r_obs + AGENT_RADIUS + 2.0, r_obs + BAND
     radius = rng.uniform(r_min + 1.0, r_max - 1.0, n)
     angle = rng.uniform(0.0, 2.0 * np.pi, n)
@@ -121,6 +127,7 @@ def _agent_tracks(rng: np.random.Generator, n: int, centre: np.ndarray, r_obs: f
             angle[i] = rng.uniform(0.0, 2.0 * np.pi)
     speed = rng.uniform(*SPEED, n)                    # units per step along the orbit
     omega = speed / radius
+    before = centre + radius[:, None] * np.column_stack([np.cos(angle - omega), np.sin(angle - omega)])
     out = np.empty((steps + 1, n, 2))
     for t in range(steps + 1):
         out[t] = centre + radius[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
@@ -128,4 +135,4 @@ def _agent_tracks(rng: np.random.Generator, n: int, centre: np.ndarray, r_obs: f
         omega = np.clip(omega * np.exp(rng.normal(0.0, 0.05, n)), 0.5 * speed / radius, 1.5 * speed / radius)
         radius = np.clip(radius + rng.normal(0.0, 0.15, n), r_min, r_max)
         angle = angle + omega
-    return out
+    return out, before

@@ -48,6 +48,16 @@ HEAD = 4
 _LOG_2PI = math.log(2.0 * math.pi)
 
 
+def _check_not_agents(observer, kind: str, instead: str) -> None:
+    """The Agents observer's width changes with the number of agents: only per-agent models take it."""
+    from ..observers import Agents
+
+    if isinstance(observer, Agents) and not kind.startswith("agents"):
+        raise InvalidTypeError(f"the Agents observer gives a different number of features for every "
+                               f"number of agents; use derrt.models.{instead}, which runs one model per "
+                               "robot-agent pair")
+
+
 class PatchEncoder(nn.Module):
     """Two 3x3 conv layers (32 and 64 channels), each with ReLU and 2x2 max pooling.
 
@@ -154,6 +164,7 @@ class GRUSteering:
         observer = observer if observer is not None else Landmarks()
         if not all(hasattr(observer, a) for a in ("observe", "steps", "feature_names", "name", "config")):
             raise InvalidTypeError(f"observer must be a derrt observer (see derrt.observers), got {observer!r}")
+        _check_not_agents(observer, self.kind, "AgentsGRUSteering")
         self.observer = observer
         self.hidden, self.layers, self.embed = hidden, layers, embed
         self.epochs, self.batch_size, self.lr = epochs, batch_size, lr
@@ -219,16 +230,27 @@ class GRUSteering:
             raise InvalidInputError("the traces hold no path with at least one step")
         return seqs
 
+    def sequence_groups(self, traces) -> tuple[list[np.ndarray], np.ndarray]:
+        """The sequences and, per sequence, the group the validation split keeps whole
+        (here every sequence is its own group)."""
+        seqs = self.sequences(traces)
+        return seqs, np.arange(len(seqs))
+
     def fit(self, traces) -> GRUSteering:
         from tqdm.auto import tqdm
 
-        seqs = self.sequences(traces)
+        seqs, groups = self.sequence_groups(traces)
         torch.manual_seed(self.seed)
         rng = np.random.default_rng(self.seed)
-        order = rng.permutation(len(seqs))
-        n_val = min(int(round(self.val_fraction * len(seqs))), len(seqs) - 1)   # keep one to train on
-        val = [seqs[i] for i in order[:n_val]]
-        train = [seqs[i] for i in order[n_val:]]
+        # hold out whole groups: sequences that share a group (one demonstration's views) stay together
+        members: dict[int, list[int]] = {}
+        for i, g in enumerate(groups):
+            members.setdefault(int(g), []).append(i)
+        keys = list(members)
+        order = rng.permutation(len(keys))
+        n_val = min(int(round(self.val_fraction * len(keys))), len(keys) - 1)   # keep one to train on
+        val = [seqs[i] for g in order[:n_val] for i in members[keys[g]]]
+        train = [seqs[i] for g in order[n_val:] for i in members[keys[g]]]
         net = self._new_net()
         opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
         best, best_state, stale, history = math.inf, None, 0, []
@@ -374,6 +396,8 @@ class NumpyStep:
     def __call__(self, state: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """One step; without a patch, rows of ``state`` and ``obs`` are stepped at once."""
         if self.patch:
+            if obs.ndim != 1:
+                raise ValueError("a CNN-GRU steps one observation at a time")
             obs = np.concatenate([obs[:2], self.patch_code(obs[2:])])
         x = np.tanh(obs @ self.embed[0] + self.embed[1])
         lead = state.shape[:-1]

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import InvalidInputError
-from ..observers import Landmarks, Observer
+from ..exceptions import InvalidInputError, InvalidTypeError
+from ..observers import Agents, Landmarks, Observer
 from . import hmm_math
 from .base import NotFittedError
 
@@ -38,6 +38,10 @@ class HMMSteering:
                  tol: float = 1e-3, variance_floor: float = 1e-3, seed: int = 0) -> None:
         self.n_states = n_states
         self.observer = observer if observer is not None else Landmarks()
+        if isinstance(self.observer, Agents) and not self.kind.startswith("agents"):
+            raise InvalidTypeError("the Agents observer gives a different number of features for every number "
+                                   "of agents; use derrt.models.AgentsHMMSteering, which runs one HMM per "
+                                   "robot-agent pair")
         self.n_iter = n_iter
         self.tol = tol
         self.variance_floor = variance_floor

@@ -18,8 +18,9 @@ demonstration among n agents into n + 1 pair sequences, as the paper does.
 - :class:`AgentsGRUSteering`: a :class:`~derrt.models.gru.GRUSteering` per pair (its
   Gaussian head over the next step); the pairs' GRU steps run as one batched
   NumPy step.
-- :class:`AgentsHMMSteering`: a Gaussian HMM per pair over the step (its
-  orientation and length), the distance to the goal and the distance to the agent.
+- :class:`AgentsHMMSteering`: a Gaussian HMM per pair over the step (its two
+  components in the frame of the way to the goal), the distance to the goal and the
+  distance to the agent.
 
 The cached state of a node is the pairs' states side by side, ``(n + 1) x`` the
 single model's.
@@ -88,30 +89,46 @@ class AgentsGRUSteering(GRUSteering):
         pairs = self.observer.pairs(features[None])[0]                            # (pairs, 11)
         return self._step(state.reshape(len(pairs), self.slot_size), pairs).ravel()
 
+    @property
+    def state_size(self) -> int:
+        """One pair's state size; a node's state holds ``n + 1`` of them (``slot_size``)."""
+        return self.slot_size
+
+    def sequence_groups(self, traces) -> tuple[list[np.ndarray], np.ndarray]:
+        """The pair sequences, grouped by episode: the validation split holds out whole
+        episodes, so no sibling pair or overlapping cut of a held-out trace is trained on."""
+        seqs, groups = [], []
+        for i, path in enumerate(traces.paths):
+            if len(path) < 2:
+                continue
+            pairs = self._pair_sequences(traces, i)
+            seqs.extend(pairs)
+            groups.extend([traces.seeds[i]] * len(pairs))
+        if not seqs:
+            raise InvalidInputError("the traces hold no path with at least one step")
+        return seqs, np.asarray(groups)
+
+    def _pair_sequences(self, traces, i: int) -> list[np.ndarray]:
+        path = traces.paths[i]
+        prev = np.vstack([path[:1], path[:-1]])
+        obs = self.observer.observe(traces.problem(i), prev, path, traces.step_size)
+        pairs = self.observer.pairs(obs).astype(np.float32)                        # (T + 1, pairs, 11)
+        return [pairs[:, j] for j in range(pairs.shape[1])]
+
     def state_of_pair(self, state: np.ndarray, j: int) -> np.ndarray:
         """Pair j's part of a state (0: the local pair, j >= 1: agent j - 1)."""
         return state.reshape(-1, self.slot_size)[j]
 
     def sequences(self, traces) -> list[np.ndarray]:
         """Per trace, one sequence of pair observations (T + 1, 11) per pair."""
-        seqs = []
-        for i, path in enumerate(traces.paths):
-            if len(path) < 2:
-                continue
-            prev = np.vstack([path[:1], path[:-1]])
-            obs = self.observer.observe(traces.problem(i), prev, path, traces.step_size)
-            pairs = self.observer.pairs(obs).astype(np.float32)                    # (T + 1, pairs, 11)
-            seqs.extend(pairs[:, j] for j in range(pairs.shape[1]))
-        if not seqs:
-            raise InvalidInputError("the traces hold no path with at least one step")
-        return seqs
+        return self.sequence_groups(traces)[0]
 
 
 class AgentsHMMSteering(HMMSteering):
     """A Gaussian HMM per robot-agent pair (shared parameters), mixed over the pairs.
 
-    Emissions over ``step_along``, ``step_across`` (the step's orientation and
-    length in the frame of the way to the goal), ``goal_distance`` and
+    Emissions over ``step_along``, ``step_across`` (the step in the frame of the way
+    to the goal: its orientation and length as two components), ``goal_distance`` and
     ``agent_distance`` (the local pair sees no agent: its distance is the
     observer's ``reach``, as for a far agent).
     """

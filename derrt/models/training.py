@@ -68,7 +68,8 @@ RECIPES = {
                            "CNN-GRU 2x32 over 21x21 patches, 1,000 RRT* traces of 10k iterations", _bug_trap_gru),
     "roundabout_gru": Recipe("roundabout", 200, 100,
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
-                             "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)", _roundabout_gru),
+                             "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)",
+                             _roundabout_gru),
     "roundabout_hmm": Recipe("roundabout", 200, 100,
                              "per-agent 3-state HMM, Agents observer, the same traces", _roundabout_hmm),
 }
