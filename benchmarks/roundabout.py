@@ -41,7 +41,7 @@ AGENTS = (2, 4, 6, 8)
 PLANNERS = ("RRT*", "DeRRT*/HMM", "DeRRT*/GRU", "RRT*-joint")
 MODELS = {"DeRRT*/HMM": "roundabout_hmm", "DeRRT*/GRU": "roundabout_gru"}
 #: (k, classic weight) per model, chosen on val with 2 and 4 agents (--sweep; docs/benchmarks.md).
-SETTINGS = {"DeRRT*/HMM": (20, 0.2), "DeRRT*/GRU": (40, 0.2)}
+SETTINGS = {"DeRRT*/HMM": (20, 0.2), "DeRRT*/GRU": (10, 0.2)}
 SAMPLES = {"RRT*": 100, "DeRRT*/HMM": 100, "DeRRT*/GRU": 100, "RRT*-joint": 5000}
 PAPER = {"RRT*": (0.82, 0.68, 0.22, 0.26), "DeRRT*/HMM": (1.00, 0.54, 0.30, 0.46),
          "DeRRT*/GRU": (1.00, 0.90, 0.33, 0.18), "RRT*-joint": (0.98, 0.46, 0.40, 0.00)}
