@@ -20,6 +20,7 @@ weight) were chosen on the val split with 2 and 4 agents (``--sweep``), never on
     python benchmarks/roundabout.py --quick         # 8 per agent count (joint: 1), about a minute
     python benchmarks/roundabout.py --sweep gru     # settings on val seeds
     python benchmarks/roundabout.py --ablation      # the GRU blind to the agents; the training teacher
+    python benchmarks/roundabout.py --paired        # DeRRT* against RRT* per episode (reads the CSV)
 """
 
 from __future__ import annotations
@@ -220,6 +221,33 @@ def ablation(runs: int, jobs: int) -> int:
     return 0
 
 
+def paired() -> int:
+    """DeRRT* against RRT* on the same test episodes, from the Table II CSV (no planning)."""
+    rows = list(csv.DictReader(open(RESULTS / "roundabout.csv")))
+    ok = {(r["planner"], int(r["agents"]), int(r["instance"])): r["outcome"] == "success" for r in rows}
+    rng = np.random.default_rng(0)
+    md = ["## Table II, paired: DeRRT* against RRT* on the same test episodes\n",
+          "Command: `python benchmarks/roundabout.py --paired` (reads `roundabout.csv`). Difference of "
+          "success rates with a 95% bootstrap interval (5,000 resamples of the episodes), and the episodes "
+          "only one of the two planners solved.\n",
+          "| planner | agents | success − RRT*'s | 95% CI | solved by it only | by RRT* only |",
+          "|---|---:|---:|---:|---:|---:|"]
+    for p in MODELS:
+        for n in AGENTS:
+            ids = sorted(i for (q, m, i) in ok if q == p and m == n and ("RRT*", n, i) in ok)
+            if not ids:
+                continue
+            d = np.array([ok[(p, n, i)] - ok[("RRT*", n, i)] for i in ids], dtype=float)
+            boot = d[rng.integers(0, len(d), (5000, len(d)))].mean(axis=1)
+            lo, hi = np.percentile(boot, [2.5, 97.5])
+            md.append(f"| {p} | {n} | {d.mean():+.2f} | {lo:+.2f} to {hi:+.2f} | {int((d > 0).sum())} | "
+                      f"{int((d < 0).sum())} |")
+    text = "\n".join(md) + "\n"
+    (RESULTS / "roundabout_paired.md").write_text(text)
+    print(text)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="8 episodes per agent count (joint: 1)")
@@ -229,6 +257,7 @@ def main() -> int:
     ap.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated subset of the planners")
     ap.add_argument("--sweep", choices=("hmm", "gru"), default=None)
     ap.add_argument("--ablation", action="store_true", help="the GRU blind to the agents; the teacher")
+    ap.add_argument("--paired", action="store_true", help="DeRRT* against RRT* per episode, from the CSV")
     ap.add_argument("--jobs", type=int, default=-1)
     args = ap.parse_args()
     from joblib import Parallel, delayed
@@ -238,6 +267,8 @@ def main() -> int:
         return sweep(args.sweep, 24, args.jobs)
     if args.ablation:
         return ablation(40, args.jobs)
+    if args.paired:
+        return paired()
     t0 = time.perf_counter()
     planners = [p for p in args.planners.split(",") if p]
     unknown = sorted(set(planners) - set(PLANNERS))
