@@ -21,7 +21,7 @@ from . import _validate
 from .collision import make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
 from .problem import Status
-from .rrtstar import plan
+from .rrtstar import _model_steer, plan
 
 
 @dataclass(frozen=True)
@@ -45,19 +45,25 @@ class Episode:
 
 def swept_contact(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray, distance: float) -> np.ndarray:
     """Whether a point moving p0 -> p1 and points moving q0[i] -> q1[i], over the same
-    time interval and at constant velocities, come closer than ``distance``.
-
-    The gap is d(s) = d0 + s (d1 - d0), s in [0, 1], with d = p - q; its minimum is at
-    the clipped stationary point of |d(s)|^2. Returns (n,) bools.
+    time interval and at constant velocities, come closer than ``distance``. Returns (n,) bools.
     """
-    d0 = np.asarray(p0, float) - np.atleast_2d(q0)
-    dv = (np.asarray(p1, float) - np.atleast_2d(q1)) - d0
-    a = np.einsum("ij,ij->i", dv, dv)
+    return gap_closes(np.asarray(p0, float) - np.atleast_2d(q0),
+                      np.asarray(p1, float) - np.atleast_2d(q1), distance)
+
+
+def gap_closes(d0: np.ndarray, d1: np.ndarray, distance) -> np.ndarray:
+    """Whether a gap vector moving linearly from d0 to d1 ((..., 2)) gets shorter than ``distance``.
+
+    The gap is d(s) = d0 + s (d1 - d0), s in [0, 1]; its minimum is at the clipped
+    stationary point of |d(s)|^2. Broadcasts over the leading axes.
+    """
+    dv = d1 - d0
+    q = np.einsum("...k,...k->...", dv, dv)
     with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(a > 0, -np.einsum("ij,ij->i", d0, dv) / a, 0.0)
+        s = np.where(q > 0, -np.einsum("...k,...k->...", d0, dv) / q, 0.0)
     s = np.clip(s, 0.0, 1.0)
-    gap = d0 + s[:, None] * dv
-    return np.einsum("ij,ij->i", gap, gap) < distance * distance
+    gap = d0 + s[..., None] * dv
+    return np.einsum("...k,...k->...", gap, gap) < distance * distance
 
 
 def advance_along(path: np.ndarray, distance: float) -> np.ndarray:
@@ -131,7 +137,6 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     :func:`derrt.joint.joint_planner`. Deterministic for a given ``seed``.
     """
     from .envs.roundabout import Roundabout
-    from .steering import ModelSteer
 
     if not isinstance(scenario, Roundabout):
         raise InvalidTypeError(
@@ -140,13 +145,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     seed = _validate.integer("seed", seed, minimum=0)
     if planner is not None and model is not None:
         raise InvalidInputError("pass either model= or planner=, not both")
-    if model is not None:
-        from .models.base import SequenceModel
-
-        if not isinstance(model, SequenceModel):
-            raise InvalidTypeError(
-                f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}")
-    steer = None if model is None else ModelSteer(model, k=k, classic_weight=classic_weight)
+    steer = None if model is None else _model_steer(model, k, classic_weight)
     p = scenario.problem
     static = make_checker(p.world, p.robot_radius)
     reach = p.robot_radius + scenario.agent_radius

@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from .collision import CollisionChecker
+from .episodes import gap_closes
 from .problem import Problem
 from .rrtstar import plan
 from .world import World
@@ -45,7 +46,7 @@ def pair_contacts(a: np.ndarray, b: np.ndarray, pairs: np.ndarray, distance: np.
     the clipped stationary point of |d(s)|^2.
     """
     i, j = pairs[:, 0], pairs[:, 1]
-    return _closer(a[:, i] - a[:, j], b[:, i] - b[:, j], distance).any(axis=1)
+    return gap_closes(a[:, i] - a[:, j], b[:, i] - b[:, j], distance).any(axis=1)
 
 
 class JointChecker(CollisionChecker):
@@ -78,21 +79,10 @@ class JointChecker(CollisionChecker):
         ok = np.ones(m, dtype=bool)
         for centre, reach in zip(self._disc_centres, self._disc_reach):
             # a static disc is a body that does not move: the same closed form
-            ok &= ~_closer(a3 - centre, b3 - centre, reach).any(axis=1)
+            ok &= ~gap_closes(a3 - centre, b3 - centre, reach).any(axis=1)
         if len(self._pairs) and ok.any():
             ok[ok] = ~pair_contacts(a3[ok], b3[ok], self._pairs, self._reach)
         return ok
-
-
-def _closer(d0: np.ndarray, d1: np.ndarray, distance: np.ndarray) -> np.ndarray:
-    """Whether a gap moving linearly from d0 to d1 ((..., 2)) gets shorter than ``distance``."""
-    dv = d1 - d0
-    q = np.einsum("...k,...k->...", dv, dv)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.where(q > 0, -np.einsum("...k,...k->...", d0, dv) / q, 0.0)
-    s = np.clip(s, 0.0, 1.0)
-    gap = d0 + s[..., None] * dv
-    return np.einsum("...k,...k->...", gap, gap) < distance * distance
 
 
 def joint_problem(scenario, t: int, x: np.ndarray) -> tuple[JointProblem, JointChecker]:

@@ -17,7 +17,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .exceptions import InvalidInputError
+from .exceptions import InvalidInputError, InvalidTypeError
 from .problem import Problem
 
 
@@ -286,6 +286,15 @@ class Agents:
 
     def config(self) -> dict:
         return {"reach": self.reach}
+
+
+def refuse_agents(observer: Observer, kind: str, instead: str) -> None:
+    """The Agents observer's width changes with the number of agents: only the per-agent
+    models (kinds ``agents_*``) take it; ``instead`` names the one to use."""
+    if isinstance(observer, Agents) and not kind.startswith("agents"):
+        raise InvalidTypeError(f"the Agents observer gives a different number of features for every "
+                               f"number of agents; use derrt.models.{instead}, which runs one model per "
+                               "robot-agent pair")
 
 
 def _corners(problem: Problem) -> np.ndarray:

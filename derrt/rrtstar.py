@@ -131,14 +131,15 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     return RRTStar(problem, checker, steer, step, config).solve()
 
 
-def _model_steer(model, k: int) -> Steer:
+def _model_steer(model, k: int, classic_weight: float = 0.2) -> Steer:
+    """The DeRRT* steer for ``model``, after checking that it is one."""
     from .models.base import SequenceModel
     from .steering import ModelSteer
 
     if not isinstance(model, SequenceModel):
         raise InvalidTypeError(
             f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}")
-    return ModelSteer(model, k=k)
+    return ModelSteer(model, k=k, classic_weight=classic_weight)
 
 
 class RRTStar:

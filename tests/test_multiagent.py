@@ -311,6 +311,16 @@ def test_derrt_train_retrains_a_roundabout_model_from_saved_traces(traces, tmp_p
     assert isinstance(derrt.models.load(tmp_path / "hmm.npz"), AgentsHMMSteering)
 
 
+def test_a_time_outside_the_episode_is_refused():
+    sc = roundabout(2, "test", 0)
+    for bad in (-1, sc.time_limit + 1):     # -1 would silently index the last step
+        with pytest.raises(derrt.InvalidInputError, match="t must be"):
+            sc.snapshot(bad)
+        with pytest.raises(derrt.InvalidInputError, match="t must be"):
+            sc.observed_agents(bad)
+    assert sc.snapshot(sc.time_limit).agents.shape == (2, 4)
+
+
 def test_plain_models_refuse_the_agents_observer():
     with pytest.raises(derrt.InvalidTypeError, match="AgentsHMMSteering"):
         HMMSteering(3, Agents())

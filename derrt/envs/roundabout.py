@@ -29,6 +29,7 @@ import numpy as np
 from shapely.geometry import Point
 
 from .. import _validate
+from ..exceptions import InvalidInputError
 from ..problem import Problem
 from ..world import World
 from .narrow_passage import split_rng
@@ -67,6 +68,13 @@ class Roundabout:
     def time_limit(self) -> int:
         return self.tracks.shape[0] - 1
 
+    def _time(self, t: int) -> int:
+        """A time step of this episode, 0..time_limit (a negative index would wrap round)."""
+        t = _validate.integer("t", t, minimum=0)
+        if t > self.time_limit:
+            raise InvalidInputError(f"t must be <= the time limit {self.time_limit}, got {t}")
+        return t
+
     def velocities(self, t: int) -> np.ndarray:
         """(n_agents, 2): each agent's displacement over the step from t to t + 1."""
         t = min(t, self.time_limit - 1)
@@ -76,7 +84,7 @@ class Roundabout:
         """(n_agents, 4): what the robot sees at time t -- each agent's position and its
         last displacement (the step from t - 1 to t; at t = 0 from ``before``, where it
         was on its orbit a step earlier). Nothing after t enters."""
-        t = min(max(t, 0), self.time_limit)
+        t = self._time(t)
         if t > 0:
             before = self.tracks[t - 1]
         else:
@@ -86,6 +94,7 @@ class Roundabout:
     def snapshot(self, t: int, position=None) -> Problem:
         """The problem the robot replans at time t from ``position`` (default: the start):
         the agents drawn as discs where they are, and ``observed_agents(t)``."""
+        t = self._time(t)
         p = self.problem
         world = World(p.world.bounds, list(p.world.obstacles)
                       + [Point(*a).buffer(self.agent_radius, 16) for a in self.tracks[t]])

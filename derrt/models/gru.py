@@ -38,7 +38,7 @@ from torch import nn
 
 from .. import _validate
 from ..exceptions import DerrtError, InvalidInputError, InvalidTypeError
-from ..observers import LocalPatch, Observer
+from ..observers import LocalPatch, Observer, refuse_agents
 from .base import NotFittedError
 
 #: Bounds of the log standard deviations (in steering ranges): keeps the density finite.
@@ -46,16 +46,6 @@ LOG_SD_RANGE = (-4.0, 1.0)
 #: Numbers the head gives per step: mean (2) and log standard deviations (2).
 HEAD = 4
 _LOG_2PI = math.log(2.0 * math.pi)
-
-
-def _check_not_agents(observer, kind: str, instead: str) -> None:
-    """The Agents observer's width changes with the number of agents: only per-agent models take it."""
-    from ..observers import Agents
-
-    if isinstance(observer, Agents) and not kind.startswith("agents"):
-        raise InvalidTypeError(f"the Agents observer gives a different number of features for every "
-                               f"number of agents; use derrt.models.{instead}, which runs one model per "
-                               "robot-agent pair")
 
 
 class PatchEncoder(nn.Module):
@@ -164,7 +154,7 @@ class GRUSteering:
         observer = observer if observer is not None else Landmarks()
         if not all(hasattr(observer, a) for a in ("observe", "steps", "feature_names", "name", "config")):
             raise InvalidTypeError(f"observer must be a derrt observer (see derrt.observers), got {observer!r}")
-        _check_not_agents(observer, self.kind, "AgentsGRUSteering")
+        refuse_agents(observer, self.kind, "AgentsGRUSteering")
         self.observer = observer
         self.hidden, self.layers, self.embed = hidden, layers, embed
         self.epochs, self.batch_size, self.lr = epochs, batch_size, lr

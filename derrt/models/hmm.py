@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import InvalidInputError, InvalidTypeError
-from ..observers import Agents, Landmarks, Observer
+from ..exceptions import InvalidInputError
+from ..observers import Landmarks, Observer, refuse_agents
 from . import hmm_math
 from .base import NotFittedError
 
@@ -38,10 +38,7 @@ class HMMSteering:
                  tol: float = 1e-3, variance_floor: float = 1e-3, seed: int = 0) -> None:
         self.n_states = n_states
         self.observer = observer if observer is not None else Landmarks()
-        if isinstance(self.observer, Agents) and not self.kind.startswith("agents"):
-            raise InvalidTypeError("the Agents observer gives a different number of features for every number "
-                                   "of agents; use derrt.models.AgentsHMMSteering, which runs one HMM per "
-                                   "robot-agent pair")
+        refuse_agents(self.observer, self.kind, "AgentsHMMSteering")
         self.n_iter = n_iter
         self.tol = tol
         self.variance_floor = variance_floor
@@ -56,11 +53,12 @@ class HMMSteering:
         return self._params().log_pi.copy()
 
     def score(self, state, x_from, candidates, mu, features):
-        joint = state[None, :] + self._log_b(features)              # (k, S)
-        m = joint.max(axis=1, keepdims=True)                        # emissions are finite
-        post = np.exp(joint - m)                                    # (k, S), unnormalised
-        total = post.sum(axis=1, keepdims=True)
-        log_p = (np.log(total) + m)[:, 0]                           # (k,)
+        # state (S,) and features (k, F); or, per pair, (pairs, S) and (k, pairs, F)
+        joint = state + self._log_b(features)                        # (k, [pairs,] S)
+        m = joint.max(axis=-1, keepdims=True)                        # emissions are finite
+        post = np.exp(joint - m)                                     # unnormalised posterior
+        total = post.sum(axis=-1, keepdims=True)
+        log_p = (np.log(total) + m)[..., 0]                          # (k, [pairs])
         # next state: log of (posterior @ A), the predictive distribution; a state the
         # chain can no longer enter gets log(1e-300) ~ -690 rather than -inf
         return log_p, np.log(np.maximum((post / total) @ self._transition, 1e-300))

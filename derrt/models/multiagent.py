@@ -69,8 +69,8 @@ class AgentsGRUSteering(GRUSteering):
 
     @property
     def slot_size(self) -> int:
-        """State size of one pair."""
-        return self.layers * self.hidden + HEAD
+        """One pair's state size (``state_size``); a node's state holds ``n + 1`` of them."""
+        return self.state_size
 
     def initial_state(self, problem, step_size: float | None = None) -> np.ndarray:
         self._net()
@@ -88,11 +88,6 @@ class AgentsGRUSteering(GRUSteering):
         self._net()
         pairs = self.observer.pairs(features[None])[0]                            # (pairs, 11)
         return self._step(state.reshape(len(pairs), self.slot_size), pairs).ravel()
-
-    @property
-    def state_size(self) -> int:
-        """One pair's state size; a node's state holds ``n + 1`` of them (``slot_size``)."""
-        return self.slot_size
 
     def sequence_groups(self, traces) -> tuple[list[np.ndarray], np.ndarray]:
         """The pair sequences, grouped by episode: the validation split holds out whole
@@ -152,16 +147,9 @@ class AgentsHMMSteering(HMMSteering):
         return np.tile(self._params().log_pi, self.observer.n_agents(problem) + 1)
 
     def score(self, state, x_from, candidates, mu, features):
-        s = self.n_states
-        obs = self._pair_features(features)                                       # (k, pairs, 4)
-        k, pairs = obs.shape[:2]
-        joint = state.reshape(1, pairs, s) + self._log_b(obs.reshape(k * pairs, -1)).reshape(k, pairs, s)
-        m = joint.max(axis=2, keepdims=True)
-        post = np.exp(joint - m)
-        total = post.sum(axis=2, keepdims=True)
-        log_p = (np.log(total) + m)[..., 0]                                       # (k, pairs)
-        nxt = np.log(np.maximum((post / total) @ self._transition, 1e-300))       # (k, pairs, S)
-        return _mixture(log_p), nxt.reshape(k, pairs * s)
+        log_p, nxt = super().score(state.reshape(-1, self.n_states), x_from, candidates, mu,
+                                   self._pair_features(features))                # (k, pairs), (k, pairs, S)
+        return _mixture(log_p), nxt.reshape(len(log_p), -1)
 
     def observations(self, traces) -> tuple[np.ndarray, np.ndarray]:
         """Every trace's pair sequences (one per pair), concatenated, plus lengths."""
