@@ -21,7 +21,8 @@ from . import _validate
 from .collision import make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
 from .problem import Status
-from .rrtstar import _model_steer, plan
+from .rrtstar import plan
+from .steering import ModelSteer
 
 
 @dataclass(frozen=True)
@@ -125,13 +126,15 @@ class ForesightPlanner:
         return np.empty((0, 2))
 
 
-def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int = 10,
-             classic_weight: float = 0.2, planner=None) -> Episode:
+def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int | None = None,
+             classic_weight: float | None = None, mode: str | None = None, planner=None) -> Episode:
     """Run one episode: replan with ``samples_per_step`` samples at every time step.
 
     ``model`` (optional) steers each replanning with DeRRT* (``k`` candidates, the
-    classic steer mixed in with ``classic_weight``, see
-    :class:`derrt.steering.ModelSteer`); without it the robot replans with RRT*.
+    classic steer mixed in with ``classic_weight``, the steer ``mode``; each left as
+    ``None`` comes from the model's carried settings, see
+    :class:`derrt.steering.ModelSteer`); without it the robot replans with RRT* at the
+    scenario's step size.
     ``planner`` replaces the planning step outright: ``planner(scenario, t, x,
     samples, seed) -> path`` (an (m, 2) array from x; empty to wait), e.g.
     :func:`derrt.joint.joint_planner`. Deterministic for a given ``seed``.
@@ -145,7 +148,10 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     seed = _validate.integer("seed", seed, minimum=0)
     if planner is not None and model is not None:
         raise InvalidInputError("pass either model= or planner=, not both")
-    steer = None if model is None else _model_steer(model, k, classic_weight)
+    if model is None and (k, classic_weight, mode) != (None, None, None):
+        raise InvalidInputError("k, classic_weight and mode configure a model's steer: pass model= too")
+    steer = None if model is None else ModelSteer(model, k=k, classic_weight=classic_weight, mode=mode)
+    step = scenario.step_size if steer is None else None   # None: the model's carried step
     p = scenario.problem
     static = make_checker(p.world, p.robot_radius)
     reach = p.robot_radius + scenario.agent_radius
@@ -159,7 +165,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
             plan_path = _checked_plan(planner(scenario, t, x, samples_per_step, seed * 100_003 + t), x, t)
         else:
             result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
-                          step_size=scenario.step_size, seed=seed * 100_003 + t)
+                          step_size=step, seed=seed * 100_003 + t)
             invalid = result.status in (Status.INVALID_START, Status.INVALID_GOAL)
             plan_path = np.empty((0, 2)) if invalid else result.path
         spent += time.perf_counter() - t0

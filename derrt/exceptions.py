@@ -5,7 +5,8 @@ Exceptions are for input the library cannot make sense of::
 
     DerrtError                 base class of everything derrt raises on purpose
     ├── InvalidInputError      a value is out of range or malformed (also a ValueError)
-    └── InvalidTypeError       an argument has the wrong type (also a TypeError)
+    ├── InvalidTypeError       an argument has the wrong type (also a TypeError)
+    └── NotFittedError         a model was used before ``fit`` or ``load`` (also a ValueError)
 
 Catch ``DerrtError`` to handle all of them, or the builtin ``ValueError`` /
 ``TypeError`` if you do not want to import derrt's names.
@@ -24,3 +25,7 @@ class InvalidInputError(DerrtError, ValueError):
 
 class InvalidTypeError(DerrtError, TypeError):
     """An argument has a type derrt does not accept."""
+
+
+class NotFittedError(DerrtError, ValueError):
+    """A model was used before ``fit`` (or ``load``)."""

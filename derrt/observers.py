@@ -32,6 +32,9 @@ class Observer(Protocol):
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         """The first two features only: (m, 2)."""
 
+    def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
+        """The inverse of :meth:`steps` from one point ``x_from``: steps (m, 2) -> points (m, 2)."""
+
     def config(self) -> dict:
         """JSON-ready constructor arguments (saved with a model)."""
 
@@ -128,6 +131,15 @@ class Landmarks:
             step[:, 1] *= np.where((x - self._entrance) @ self._frame[:, 1] < 0, 1.0, -1.0)
         return step
 
+    def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        x = np.asarray(x_from, dtype=float)
+        s = np.array(steps, dtype=float, ndmin=2)
+        if (x - self._entrance) @ self._frame[:, 1] >= 0:
+            s[:, 1] = -s[:, 1]
+        return x + (s * step_size) @ self._frame.T
+
     def config(self) -> dict:
         return {"offsets": True} if self.offsets else {}
 
@@ -184,6 +196,9 @@ class LocalPatch:
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         return (np.atleast_2d(np.asarray(points, dtype=float)) - x_from) / step_size
+
+    def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
+        return np.asarray(x_from, dtype=float) + np.atleast_2d(steps) * step_size
 
     def config(self) -> dict:
         return {"size": self.size, "resolution": self.resolution}
@@ -270,6 +285,11 @@ class Agents:
         if problem is not self._problem:
             self._prepare(problem)
         return (np.atleast_2d(np.asarray(points, dtype=float)) - x_from) @ self._frame / step_size
+
+    def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        return np.asarray(x_from, dtype=float) + (np.atleast_2d(steps) * step_size) @ self._frame.T
 
     def pairs(self, observations: np.ndarray) -> np.ndarray:
         """(m, 5 + 5 n) observations -> (m, n + 1, 11) robot-agent pairs: pair 0 is the

@@ -142,6 +142,7 @@ class Stats:
     state_checks: int = 0
     motion_checks: int = 0
     checkpoints: tuple[Checkpoint, ...] = ()
+    steer_time_s: float = 0.0    # of time_s, spent in a learned steer (proposals, model states)
 
     @property
     def valid_move_fraction(self) -> float:

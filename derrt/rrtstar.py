@@ -65,7 +65,9 @@ class PlannerConfig:
     max_samples: int = 1000
     step_size: float | None = None   # None: STEP_FRACTION x the world's diagonal
     goal_bias: float = 0.05
-    k: int = 10                      # candidates per expansion (DeRRT* only)
+    k: int | None = None             # candidates per expansion (DeRRT* only; None: the model's)
+    classic_weight: float | None = None  # the classic steer's share (DeRRT* only; None: the model's)
+    mode: str | None = None          # "candidates" or "proposal" (DeRRT* only; None: the model's)
     seed: int | None = None
     time_limit: float | None = None  # seconds; None: no limit
     checkpoints: tuple[int, ...] = ()  # sample counts at which to record the best cost so far
@@ -85,36 +87,53 @@ class PlannerConfig:
         object.__setattr__(self, "checkpoints", cps)
         _validate.real("step_size", self.step_size, minimum=0.0, strict=True, allow_none=True)
         _validate.probability("goal_bias", self.goal_bias)
-        _validate.integer("k", self.k, minimum=1)
+        _validate.integer("k", self.k, minimum=1, allow_none=True)
+        if self.classic_weight is not None:
+            _validate.probability("classic_weight", self.classic_weight)
         _validate.integer("seed", self.seed, minimum=0, allow_none=True)
         _validate.real("time_limit", self.time_limit, minimum=0.0, strict=True, allow_none=True)
 
 
 def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: float | None = None,
-         k: int = 10, goal_bias: float = 0.05, seed: int | None = None,
+         k: int | None = None, classic_weight: float | None = None, mode: str | None = None,
+         goal_bias: float = 0.05, seed: int | None = None,
          time_limit: float | None = None, collision: str = "auto",
          steer: Steer | None = None, checkpoints=(), checker: CollisionChecker | None = None) -> PlanResult:
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
-    ``max_samples`` counts iterations (one ``x_rand`` each). ``step_size`` defaults
-    to the model's training step with a model, else 0.2x the world's diagonal.
+    ``max_samples`` counts iterations (one ``x_rand`` each). With a model,
+    ``step_size``, ``k``, ``classic_weight`` and ``mode`` left as ``None`` come from
+    the settings it carries (``model.steering_``, chosen on val by its recipe); an
+    explicit value always wins. Without a model ``step_size`` defaults to 0.2x the
+    world's diagonal. ``plan(problem, model=m, ...)`` is
+    ``plan(problem, steer=ModelSteer(m, ...), ...)``: ``steer`` replaces the steering
+    object outright (so it takes no ``k``/``classic_weight``/``mode`` of its own).
     ``collision`` picks the backend ("auto", "vector" or "fcl", see
-    :mod:`derrt.collision`); ``steer`` replaces the steering object outright.
-    ``checkpoints`` (increasing sample counts) records the best solution cost and
-    the move counters as the run passes each one (``result.stats.checkpoints``), so
-    one run gives a whole cost-against-samples curve (a run stopped by ``time_limit``
-    records only the checkpoints it reached). ``checker`` replaces the collision
-    checker outright (e.g. :class:`derrt.joint.JointChecker` in a joint space).
-    Deterministic for a given ``seed``.
+    :mod:`derrt.collision`). ``checkpoints`` (increasing sample counts) records the
+    best solution cost and the move counters as the run passes each one
+    (``result.stats.checkpoints``), so one run gives a whole cost-against-samples
+    curve (a run stopped by ``time_limit`` records only the checkpoints it reached).
+    ``checker`` replaces the collision checker outright (e.g.
+    :class:`derrt.joint.JointChecker` in a joint space). Deterministic for a given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
     config = PlannerConfig(max_samples=max_samples, step_size=step_size, goal_bias=goal_bias,
-                           k=k, seed=seed, time_limit=time_limit, checkpoints=checkpoints)
-    if steer is None:
-        steer = Steer() if model is None else _model_steer(model, config.k)
+                           k=k, classic_weight=classic_weight, mode=mode, seed=seed, time_limit=time_limit,
+                           checkpoints=checkpoints)
+    steering = {"k": config.k, "classic_weight": config.classic_weight, "mode": config.mode}
+    given = [name for name, v in steering.items() if v is not None]
+    if steer is None and model is not None:
+        from .steering import ModelSteer
+
+        steer = ModelSteer(model, **steering)
     elif model is not None:
         raise InvalidInputError("pass either model= or steer=, not both")
+    elif given:
+        raise InvalidInputError(f"{', '.join(given)} configure a model's steer: pass model=, or set them on "
+                                "the ModelSteer given as steer=")
+    elif steer is None:
+        steer = Steer()
     elif not isinstance(steer, Steer):
         raise InvalidTypeError(f"steer must be a derrt.Steer, got {type(steer).__name__}")
     if checker is None:
@@ -124,22 +143,11 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     elif checker.world.dim != problem.dim:
         raise InvalidInputError(f"the checker's world has dim {checker.world.dim}, the problem dim {problem.dim}")
     step = config.step_size
-    if step is None and model is not None:   # a model steers in the steps it was trained on
-        step = getattr(model, "step_size_", None)
+    if step is None:   # a model steers in the steps it was tuned with
+        step = steer.preferred_step_size()
     if step is None:
         step = STEP_FRACTION * problem.world.diagonal
     return RRTStar(problem, checker, steer, step, config).solve()
-
-
-def _model_steer(model, k: int, classic_weight: float = 0.2) -> Steer:
-    """The DeRRT* steer for ``model``, after checking that it is one."""
-    from .models.base import SequenceModel
-    from .steering import ModelSteer
-
-    if not isinstance(model, SequenceModel):
-        raise InvalidTypeError(
-            f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}")
-    return ModelSteer(model, k=k, classic_weight=classic_weight)
 
 
 class RRTStar:
@@ -324,8 +332,8 @@ class RRTStar:
         stats = Stats(samples=samples, valid_moves=valid, rejected_moves=rejected,
                       collision_checks=c.checks, nodes=tree.n, time_s=elapsed,
                       first_solution_sample=first, first_solution_time=first_time,
-                      state_checks=c.state_checks,
-                      motion_checks=c.motion_checks, checkpoints=checkpoints)
+                      state_checks=c.state_checks, motion_checks=c.motion_checks,
+                      checkpoints=checkpoints, steer_time_s=self.steer.time_s)
         if end is None:
             path = np.empty((0, self.problem.dim))
             return PlanResult(status, path, math.inf, stats, tree.snapshot())

@@ -8,9 +8,12 @@ on the tree. :class:`Steer` is the classic RRT* steer and keeps no state.
 
 from __future__ import annotations
 
+import time
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from .exceptions import InvalidInputError, InvalidTypeError
 
 if TYPE_CHECKING:
     from .tree import SearchTree
@@ -21,6 +24,13 @@ class Steer:
 
     #: Whether the planner must call :meth:`node_added` / :meth:`parents_changed`.
     tracks_nodes = False
+    #: Seconds spent steering in the last plan (a learned steer's own cost; 0 for the classic one).
+    time_s = 0.0
+
+    def preferred_step_size(self) -> float | None:
+        """The steering range this steer plans best with when the caller gives none
+        (None: the planner's default, a fraction of the world's diagonal)."""
+        return None
 
     def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator,
              problem: object = None) -> None:
@@ -48,13 +58,13 @@ def steer_point(x_near: np.ndarray, x_rand: np.ndarray, step_size: float) -> np.
 
 
 class ModelSteer(Steer):
-    """DeRRT*'s steer: ``k`` candidates in the steering ball, picked by a sequence model.
+    """DeRRT*'s steer: a sequence model picks the new point inside the steering ball.
 
-    From the nearest node it draws ``k - 1`` points uniformly in the disc of radius
-    ``step_size`` around it, plus the classic point ``mu``; candidates outside the
-    bounds are dropped. The model scores all of them in one call, given the state
-    cached on the node. The choice is sampled from a mixture of two distributions
-    over the candidates::
+    ``mode="candidates"`` (the paper's scheme): from the nearest node it draws
+    ``k - 1`` points uniformly in the disc of radius ``step_size`` around it, plus the
+    classic point ``mu``; candidates outside the bounds are dropped. The model scores
+    all of them in one call, given the state cached on the node. The choice is
+    sampled from a mixture of two distributions over the candidates::
 
         p = w * q_classic + (1 - w) * q_model
         q_model   ∝ exp(model log-likelihood)
@@ -65,6 +75,17 @@ class ModelSteer(Steer):
     the weight mean the same whatever the model's density scale. ``argmax=True``
     takes the most likely candidate instead of sampling (the paper samples).
 
+    ``mode="proposal"`` (models with a ``proposal``, the GRUs) draws the point
+    directly from the limit of that scheme as ``k`` grows: with probability ``w`` from
+    ``N(mu, sigma * step_size)``, else from the model's Gaussian (mixture) over the next
+    step, each restricted to the steering ball and the bounds by rejection (16 tries;
+    if none lands inside, the first draw is pulled back onto the ball's edge, or ``mu``
+    for the classic part). No candidates are scored, so it costs one small draw.
+
+    ``k``, ``classic_weight``, ``step_size`` and ``mode`` left as ``None`` come from the
+    model's carried settings (``model.steering_``, chosen on val by its recipe); an
+    explicit value always wins.
+
     Every tree node caches the model state reached there, brought up to date
     lazily: a new node takes the chosen candidate's next state when its parent is
     the node it was steered from (a model whose ``score`` returns no next states,
@@ -73,25 +94,49 @@ class ModelSteer(Steer):
     rewiring moved, the cached state is marked stale and recomputed from the
     nearest up-to-date ancestor when the node is next expanded (:meth:`state`).
     Most nodes are never expanded again, so this costs far less than recomputing
-    eagerly (docs/benchmarks.md).
+    eagerly (docs/benchmarks.md). ``time_s`` is the wall-clock time spent in the
+    steer (proposals, state upkeep), reported as ``Stats.steer_time_s``.
     """
 
     tracks_nodes = True
+    #: Iterations whose random draws are made in one call.
+    DRAW_CHUNK = 64
+    #: Rejection-sampling tries per proposal-mode draw.
+    TRIES = 16
 
-    def __init__(self, model, k: int = 10, classic_weight: float = 0.2, classic_sigma: float = 0.25,
+    def __init__(self, model, k: int | None = None, classic_weight: float | None = None, *,
+                 step_size: float | None = None, mode: str | None = None, classic_sigma: float = 0.25,
                  argmax: bool = False) -> None:
         from . import _validate
+        from .models.base import SteeringSettings, is_sequence_model
 
+        if not is_sequence_model(model):
+            raise InvalidTypeError(
+                f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}: {model!r}")
+        carried = getattr(model, "steering_", None)
+        if not isinstance(carried, SteeringSettings):   # a model that carries none: the defaults
+            carried = SteeringSettings(step_size=getattr(model, "step_size_", None))
         self.model = model
-        self.k = _validate.integer("k", k, minimum=1)
-        self.classic_weight = _validate.probability("classic_weight", classic_weight)
+        self.settings = carried.override(k=k, classic_weight=classic_weight, step_size=step_size, mode=mode)
+        self.k, self.classic_weight = self.settings.k, self.settings.classic_weight
+        self.mode = self.settings.mode
+        if self.mode == "proposal" and not callable(getattr(model, "proposal", None)):
+            raise InvalidInputError(f"mode='proposal' needs a model with its own proposal distribution "
+                                    f"(a GRU); {type(model).__name__} has none: use mode='candidates'")
         self.classic_sigma = _validate.real("classic_sigma", classic_sigma, minimum=0.0, strict=True)
-        self.argmax = bool(argmax)
+        if not isinstance(argmax, bool):
+            raise InvalidTypeError(f"argmax must be True or False, got {argmax!r}")
+        self.argmax = argmax
+
+    def preferred_step_size(self) -> float | None:
+        return self.settings.step_size
 
     def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator, problem=None) -> None:
         super().bind(tree, step_size, rng, problem)
         self.rng = rng
         self.problem = problem
+        self.time_s = 0.0
+        t0 = time.perf_counter()
         root = np.asarray(self.model.initial_state(problem, step_size=step_size), dtype=float)
         self.tree = tree
         self.states = np.empty((len(tree.costs), root.shape[0]))
@@ -108,34 +153,109 @@ class ModelSteer(Steer):
         self._classic_scale = 1.0 / (2.0 * (self.classic_sigma * step_size) ** 2)
         # a model may need less of the candidates than the observer's full observation
         self._observe = getattr(self.model, "observe_candidates", None) or self.model.observer.observe
+        self._drawn = self.DRAW_CHUNK   # draws used of the current chunk
+        self._next_states = None        # the last scoring's next states (None: not scored)
+        # models that split a step's observation into the step and what its end point
+        # gives (advance_chain/point_codes) have the latter cached per node
+        self._chains = callable(getattr(self.model, "advance_chain", None))
+        if self._chains:
+            self.codes = np.empty((len(tree.costs), self.model.point_codes(problem, root_point(problem), step_size)
+                                   .shape[1]))
+            self.has_code = np.zeros(len(tree.costs), dtype=bool)
+        self.time_s += time.perf_counter() - t0
+
+    def _draw_chunk(self) -> None:
+        """The random numbers of the next DRAW_CHUNK iterations, in a few calls."""
+        n, rng = self.DRAW_CHUNK, self.rng
+        if self.mode == "candidates":
+            u = rng.random((2, n, self.k))            # radius and angle draws; [:, :, 0] unused (mu)
+            radius = self.step_size * np.sqrt(u[0])
+            angle = (2.0 * np.pi) * u[1]
+            self._offsets = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=2)   # (n, k, 2)
+            self._pick = rng.random(n).tolist()
+        else:
+            self._pick = rng.random(n).tolist()                              # classic or model
+            self._normal = rng.standard_normal((n, self.TRIES, 2))
+            self._component = rng.random((n, self.TRIES))
+        self._drawn = 0
 
     def propose(self, tree: SearchTree, i_near: int, x_rand: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter()
+        if self._drawn == self.DRAW_CHUNK:
+            self._draw_chunk()
+        j = self._drawn
+        self._drawn = j + 1
         x_near = tree.nodes[i_near]
-        step = self.step_size
-        mu = steer_point(x_near, x_rand, step)
-        k = self.k
-        rng = self.rng
-        u = rng.random((2, k))                       # radius and angle draws; u[:, 0] unused (mu)
-        radius = step * np.sqrt(u[0])
-        angle = (2.0 * np.pi) * u[1]
-        candidates = np.empty((k, 2))                # (k, 2): mu first, then the ball
-        candidates[:, 0] = x_near[0] + radius * np.cos(angle)
-        candidates[:, 1] = x_near[1] + radius * np.sin(angle)
-        candidates[0] = mu
-        if not self._ball_inside(x_near, step):
-            candidates = candidates[((candidates >= self._low) & (candidates <= self._high)).all(axis=1)]
-        features = self._observe(self.problem, x_near, candidates, step)
-        log_p, next_states = self.model.score(self.state(i_near), x_near, candidates, mu, features)
-        self.scored += len(candidates)
-        p = self.choice_probabilities(np.asarray(log_p, dtype=float), candidates, mu)
-        if self.argmax:
-            i = int(p.argmax())
+        mu = steer_point(x_near, x_rand, self.step_size)
+        if self.mode == "proposal":
+            x_new = self._propose_directly(i_near, x_near, mu, j)
         else:
-            # the first index whose cumulative probability exceeds u: never a p = 0 candidate
-            cs = np.cumsum(p)
-            i = min(int(cs.searchsorted(rng.random() * cs[-1], side="right")), len(p) - 1)
-        self._pending = (i_near, candidates[i], None if next_states is None else next_states[i])
-        return candidates[i].copy()
+            x_new = self._propose_candidates(i_near, x_near, mu, j)
+        self.time_s += time.perf_counter() - t0
+        return x_new
+
+    def _propose_candidates(self, i_near: int, x_near: np.ndarray, mu: np.ndarray, j: int) -> np.ndarray:
+        candidates = x_near + self._offsets[j]       # (k, 2): mu first, then the ball
+        candidates[0] = mu
+        if not self._ball_inside(x_near, self.step_size):
+            candidates = candidates[((candidates >= self._low) & (candidates <= self._high)).all(axis=1)]
+        w, u = self.classic_weight, self._pick[j]
+        self._next_states = None
+        if self.argmax:
+            log_p = self._score(i_near, x_near, candidates, mu)
+            i = int(self.choice_probabilities(log_p, candidates, mu).argmax())
+        elif u < w:
+            # the mixture's classic part, drawn with probability w (u / w is uniform again):
+            # the model is not consulted, its state not needed
+            d = candidates - mu
+            cs = np.cumsum(_softmax(-(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) * self._classic_scale))
+            i = _draw(cs, u / w)
+        else:
+            log_p = self._score(i_near, x_near, candidates, mu)
+            m = log_p.max()
+            # unnormalised when finite: the draw scales by the total
+            cs = np.cumsum(np.exp(log_p - m) if np.isfinite(m) else _softmax(log_p))
+            i = _draw(cs, (u - w) / (1.0 - w))
+        chosen = candidates[i]
+        next_states = self._next_states
+        self._pending = (i_near, chosen, None if next_states is None else next_states[i])
+        return chosen.copy()
+
+    def _score(self, i_near: int, x_near: np.ndarray, candidates: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """The model's log-likelihood of each candidate (its next states kept for the chosen one)."""
+        features = self._observe(self.problem, x_near, candidates, self.step_size)
+        log_p, self._next_states = self.model.score(self.state(i_near), x_near, candidates, mu, features)
+        self.scored += len(candidates)
+        return np.asarray(log_p, dtype=float)
+
+    def _propose_directly(self, i_near: int, x_near: np.ndarray, mu: np.ndarray, j: int) -> np.ndarray:
+        step = self.step_size
+        z = self._normal[j]                                                 # (TRIES, 2)
+        if self._pick[j] < self.classic_weight:
+            points = mu + (self.classic_sigma * step) * z
+            d = points - x_near
+            ok = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= step * step) & self._in_bounds(points)
+            x_new = points[int(ok.argmax())] if ok.any() else mu
+        else:
+            means, log_sd = self.model.proposal(self.state(i_near))
+            c = (self._component[j] * len(means)).astype(int) if len(means) > 1 else 0
+            steps = means[c] + np.exp(log_sd[c]) * z
+            inside = steps[:, 0] * steps[:, 0] + steps[:, 1] * steps[:, 1] <= 1.0
+            points = self.model.observer.unstep(self.problem, x_near, steps, step)
+            ok = inside & self._in_bounds(points)
+            if ok.any():
+                x_new = points[int(ok.argmax())]
+            else:   # the model puts (almost) no mass in the ball: its first draw, on the ball's edge
+                s = steps[0] / max(float(np.hypot(*steps[0])), 1.0)
+                x_new = self.model.observer.unstep(self.problem, x_near, s[None], step)[0]
+                if not self._in_bounds(x_new[None])[0]:
+                    x_new = mu
+        self.scored += 1
+        self._pending = (i_near, x_new, None)
+        return x_new.copy()
+
+    def _in_bounds(self, points: np.ndarray) -> np.ndarray:
+        return ((points >= self._low) & (points <= self._high)).all(axis=1)
 
     def _ball_inside(self, x: np.ndarray, r: float) -> bool:
         lo, hi = self._low_list, self._high_list
@@ -143,15 +263,26 @@ class ModelSteer(Steer):
 
     def choice_probabilities(self, log_p: np.ndarray, candidates: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """The mixture ``w q_classic + (1 - w) q_model`` over the candidates (sums to 1)."""
+        w = self.classic_weight
+        if w == 0.0:
+            return _softmax(log_p)
         d = candidates - mu
-        classic = -(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) * self._classic_scale
-        return self.classic_weight * _softmax(classic) + (1.0 - self.classic_weight) * _softmax(log_p)
+        classic = _softmax(-(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) * self._classic_scale)
+        return classic if w == 1.0 else w * classic + (1.0 - w) * _softmax(log_p)
 
     def node_added(self, tree: SearchTree, i: int) -> None:
+        t0 = time.perf_counter()
+        self._node_added(tree, i)
+        self.time_s += time.perf_counter() - t0
+
+    def _node_added(self, tree: SearchTree, i: int) -> None:
         if i >= len(self.states):
             n = len(self.states)
             self.states = np.concatenate([self.states, np.empty_like(self.states)])
             self.fresh = np.concatenate([self.fresh, np.zeros(n, dtype=bool)])
+            if self._chains:
+                self.codes = np.concatenate([self.codes, np.empty_like(self.codes)])
+                self.has_code = np.concatenate([self.has_code, np.zeros(n, dtype=bool)])
         if tree.parents[i] < 0:   # the root: its state was set in bind()
             return
         pending = self._pending
@@ -168,8 +299,10 @@ class ModelSteer(Steer):
             self.invalidated += 1
 
     def parents_changed(self, tree: SearchTree, nodes: list[int]) -> None:
+        t0 = time.perf_counter()
         self.fresh[nodes] = False
         self.invalidated += len(nodes)
+        self.time_s += time.perf_counter() - t0
 
     def state(self, i: int) -> np.ndarray:
         """Node ``i``'s model state, recomputing stale ones from the nearest fresh ancestor."""
@@ -184,13 +317,31 @@ class ModelSteer(Steer):
         order = np.array(chain[::-1])                    # root side first
         parents = tree.parents[order]
         starts, ends = tree.nodes[parents], tree.nodes[order]
-        # the observations do not depend on the states: one observer call for the chain
-        features = model.observer.observe(self.problem, starts, ends, self.step_size)
-        for j, p, a, b, f in zip(order.tolist(), parents.tolist(), starts, ends, features):
-            self.states[j] = model.advance(self.states[p], a, b, f)
+        if self._chains:
+            missing = order[~self.has_code[order]]
+            if missing.size:
+                self.codes[missing] = model.point_codes(self.problem, tree.nodes[missing], self.step_size)
+                self.has_code[missing] = True
+            steps = model.observer.steps(self.problem, starts, ends, self.step_size)
+            self.states[order] = model.advance_chain(self.states[parents[0]], steps, self.codes[order])
+        else:
+            # the observations do not depend on the states: one observer call for the chain
+            features = model.observer.observe(self.problem, starts, ends, self.step_size)
+            for j, p, a, b, f in zip(order.tolist(), parents.tolist(), starts, ends, features):
+                self.states[j] = model.advance(self.states[p], a, b, f)
         self.fresh[order] = True
         self.recomputed += len(chain)
         return self.states[chain[0]]
+
+
+def _draw(cumulative: np.ndarray, u: float) -> int:
+    """The first index whose cumulative weight exceeds ``u`` x the total: never a zero-weight one."""
+    return min(int(cumulative.searchsorted(u * cumulative[-1], side="right")), len(cumulative) - 1)
+
+
+def root_point(problem) -> np.ndarray:
+    """The start as a (1, d) array of points."""
+    return problem.start[None]
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:

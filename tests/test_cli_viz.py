@@ -33,8 +33,9 @@ def test_cli_reports_bad_input_as_an_error(tmp_path, capsys):
     assert main(["plan", "--world", str(path)]) == 2
     assert "outside the world bounds" in capsys.readouterr().err
     assert main(["plan", "--world", str(tmp_path / "missing.json")]) == 2
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exit_:
         main(["plan", "--samples", "many"])
+    assert exit_.value.code == 2 and "invalid int value: 'many'" in capsys.readouterr().err
 
 
 def test_plot_draws_every_demo_world(tmp_path):

@@ -100,8 +100,13 @@ def test_bug_trap_splits_scale_and_errors():
     train = {tuple(bug_trap("train", s).problem.start) for s in range(100)}
     test = {tuple(bug_trap("test", s).problem.start) for s in range(100)}
     assert len(train) == 100 and not train & test
-    np.testing.assert_array_equal(bug_trap("test", 7).problem.goal, bug_trap("test", 7).problem.goal)
+    a, b = bug_trap("test", 7), bug_trap("test", 7)          # seeded: built twice, the same instance
+    np.testing.assert_array_equal(a.problem.start, b.problem.start)
+    np.testing.assert_array_equal(a.problem.goal, b.problem.goal)
+    assert a.problem.world.obstacle_union.equals(b.problem.world.obstacle_union) and a.metadata == b.metadata
+    assert not np.array_equal(a.problem.goal, bug_trap("test", 8).problem.goal)
     small = bug_trap("test", 7, scale=0.85)
+    assert small.metadata["angle_deg"] == a.metadata["angle_deg"]   # the same draw, a smaller trap
     s = _to_trap_frame(small, small.problem.start)[0]
     assert np.abs(s).max() <= 17 and small.metadata["scale"] == 0.85
     with pytest.raises(derrt.InvalidInputError, match="unknown split"):

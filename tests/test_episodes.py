@@ -88,11 +88,12 @@ def test_an_agent_sweeping_through_the_robot_between_steps_is_a_collision():
     assert ep.outcome == "collision" and ep.collided_with == "agent 0" and ep.steps == 1
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_episode_paths_avoid_obstacle_and_agents_at_every_instant(seed):
+@pytest.mark.parametrize("seed, outcome, hit", [(0, "success", None), (1, "success", None),
+                                              (2, "collision", "agent 2"), (3, "collision", "agent 4")])
+def test_episode_paths_avoid_obstacle_and_agents_at_every_instant(seed, outcome, hit):
     sc = roundabout(6, "test", seed)
     ep = derrt.simulate(sc, seed=seed)
-    assert ep.outcome in ("success", "collision", "timeout")
+    assert (ep.outcome, ep.collided_with) == (outcome, hit)
     p = sc.problem
     s = np.linspace(0.0, 1.0, 41)[:, None, None]
     legal = len(ep.path) - 1 if ep.outcome != "collision" else len(ep.path) - 2   # the last move hit
@@ -102,8 +103,7 @@ def test_episode_paths_avoid_obstacle_and_agents_at_every_instant(seed):
         assert (np.linalg.norm(agents - robot[:, None], axis=2) >= p.robot_radius + sc.agent_radius).all()
         assert (np.linalg.norm(robot - sc.centre, axis=1) >= sc.obstacle_radius + p.robot_radius - 0.05).all()
         assert np.linalg.norm(ep.path[t + 1] - ep.path[t]) <= sc.robot_speed + 1e-9
-    if ep.success:
-        assert p.in_goal(ep.path[-1][None])[0]
+    assert p.in_goal(ep.path[-1][None])[0] == (outcome == "success")
 
 
 def test_simulate_rejects_bad_input():

@@ -16,7 +16,7 @@ from derrt.observers import LocalPatch
 from derrt.steering import ModelSteer
 from derrt.traces import TraceSet, collect_traces
 
-from .helpers import assert_tree_consistent, assert_valid_solution, state_from_root
+from .helpers import assert_tree_consistent, assert_valid_solution, segments_clear_exact, state_from_root
 
 
 @pytest.fixture(scope="module")
@@ -134,24 +134,30 @@ def test_training_is_deterministic_under_a_seed(traces):
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_cached_gru_states_equal_states_recomputed_from_the_root(gru, seed):
-    sc = narrow_passage("test", 900 + seed)
+    sc = narrow_passage("train", 900 + seed)           # a wide passage, solved: the path is checked too
     steer = ModelSteer(gru, k=10)
-    result = derrt.plan(sc.problem, steer=steer, max_samples=500, seed=seed, step_size=6.0)
+    result = derrt.plan(sc.problem, steer=steer, max_samples=1500, seed=seed, step_size=6.0)
     tree = result.tree
     assert steer.scored > 0
     for i in range(len(tree)):
         np.testing.assert_allclose(steer.state(i), state_from_root(gru, sc.problem, tree, i, 6.0), atol=1e-6)
     assert_tree_consistent(sc.problem, tree)
-    if result.solved:
-        assert_valid_solution(sc.problem, result)
+    assert result.solved
+    assert_valid_solution(sc.problem, result)
 
 
 def test_cnn_gru_plans_a_bug_trap_with_valid_paths(cnn_gru):
     sc = bug_trap("test", 3, scale=1.1)
     result = derrt.plan(sc.problem, model=cnn_gru, max_samples=1500, seed=0)
     assert_tree_consistent(sc.problem, result.tree)
-    if result.solved:
-        assert_valid_solution(sc.problem, result)
+    # the zigzag toy does not leave the trap in 1,500 samples: the path leads to the closest node
+    assert result.status is derrt.Status.APPROXIMATE
+    path, goal = result.path, sc.problem.goal
+    np.testing.assert_allclose(path[0], sc.problem.start)
+    assert segments_clear_exact(sc.problem, path[:-1], path[1:]).all()
+    closest = np.linalg.norm(result.tree.nodes - goal, axis=1).min()
+    assert result.goal_distance == pytest.approx(closest) == np.linalg.norm(path[-1] - goal)
+    assert result.goal_distance > sc.problem.goal_radius
 
 
 def test_save_load_round_trip(gru, cnn_gru, tmp_path):
@@ -295,10 +301,10 @@ def test_shipped_gru_models_load_and_plan():
     assert isinstance(trap.observer, LocalPatch) and trap.step_size_ == 4.0
     for scale in (0.9, 1.1):                       # traps a little smaller or larger than the training ones
         sc = bug_trap("test", 5, scale=scale)
-        r = derrt.plan(sc.problem, model=trap, k=20, max_samples=800, seed=1)
+        r = derrt.plan(sc.problem, model=trap, k=20, max_samples=6000, seed=1)   # RRT* solves 95% at 6,000
         assert_tree_consistent(sc.problem, r.tree)
-        if r.solved:
-            assert_valid_solution(sc.problem, r)
+        assert r.solved
+        assert_valid_solution(sc.problem, r)
 
 
 def test_derrt_train_retrains_a_gru_from_saved_traces(traces, tmp_path, capsys):

@@ -63,9 +63,9 @@ def _depths(tree):
 def test_all_candidates_scored_in_one_call_and_states_track_the_tree():
     problem = narrow_passage("train", 1).problem
     model = CountingModel()
-    steer = ModelSteer(model, k=12)
+    steer = ModelSteer(model, k=12, classic_weight=0.0)
     result = derrt.plan(problem, steer=steer, max_samples=800, seed=2, step_size=6.0)
-    assert len(model.calls) == result.stats.samples          # one call per expansion
+    assert len(model.calls) == result.stats.samples          # one call per expansion (no classic draws)
     assert max(model.calls) == 12 and steer.scored == sum(model.calls)
     states = np.array([steer.state(i)[0] for i in range(len(result.tree))])
     np.testing.assert_array_equal(states, _depths(result.tree))   # the state is the depth

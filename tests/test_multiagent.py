@@ -198,7 +198,8 @@ def test_shipped_roundabout_models_load_and_drive_an_episode():
         assert isinstance(model, cls) and model.step_size_ == 6.0
         sc = roundabout(8, "test", 0, time_limit=15)            # more agents than any training map
         a, b = derrt.simulate(sc, model, seed=2), derrt.simulate(sc, model, seed=2)
-        assert np.array_equal(a.path, b.path) and a.outcome in ("collision", "timeout", "success")
+        assert np.array_equal(a.path, b.path)
+        assert a.outcome == "timeout" and a.steps == 15 and len(a.path) == 16   # 15 steps among 8, no contact
 
 
 # -- traces -----------------------------------------------------------------------------------------------------
@@ -259,8 +260,8 @@ def test_rrt_joint_plans_valid_joint_paths_and_the_robot_drives_its_part():
     np.testing.assert_array_equal(robot, r.path[:, :2])
     short = roundabout(4, "test", 3, time_limit=4)
     ep = derrt.simulate(short, samples_per_step=300, seed=1, planner=joint_planner)
-    assert ep.steps <= 4 and np.array_equal(ep.path, derrt.simulate(short, samples_per_step=300, seed=1,
-                                                                      planner=joint_planner).path)
+    again = derrt.simulate(short, samples_per_step=300, seed=1, planner=joint_planner)
+    assert ep.outcome == "timeout" and ep.steps == 4 and np.array_equal(ep.path, again.path)
 
 
 def test_bodies_overlapping_at_the_start_of_a_replanning_are_exempt():

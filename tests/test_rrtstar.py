@@ -154,7 +154,7 @@ def test_planning_is_scale_free(scale):
                             robot_radius=base.robot_radius * scale)
     unit = derrt.plan(base, max_samples=1500, seed=4)
     scaled = derrt.plan(problem, max_samples=1500, seed=4)
-    assert scaled.solved == unit.solved
+    assert unit.solved and scaled.solved
     assert scaled.cost / scale == pytest.approx(unit.cost, rel=0.02)
     assert_tree_consistent(problem, scaled.tree)
     assert_valid_solution(problem, scaled)
@@ -166,8 +166,7 @@ def test_a_run_is_a_prefix_of_a_longer_run():
     long = derrt.plan(problem, max_samples=700, seed=9)
     n = len(short.tree)
     np.testing.assert_array_equal(long.tree.nodes[:n], short.tree.nodes)
-    if short.solved:
-        assert long.stats.first_solution_sample == short.stats.first_solution_sample
+    assert short.solved and long.stats.first_solution_sample == short.stats.first_solution_sample == 22
 
 
 @pytest.mark.parametrize("use_model", [False, True])

@@ -12,32 +12,89 @@ path so far and ``next_states[i]`` the state after it. ``advance`` computes one 
 state without scoring -- the planner calls it when rewiring gives a node a new
 parent, where the original expansion's ``mu`` no longer applies, so a state may
 depend on the path's points but not on ``mu``.
+
+Every model also carries :class:`SteeringSettings` (``model.steering_``): how it
+plans best, chosen by its training recipe on the val split and saved in its file.
 """
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from .. import _validate
+from ..exceptions import InvalidInputError, NotFittedError
 from ..observers import Observer
 from ..problem import Problem
 
 #: Version of the saved-model file layout; bumped when it changes.
 MODEL_FORMAT = 1
+#: How ModelSteer picks the new point: the paper's k scored candidates, or one draw
+#: from the model's own proposal distribution restricted to the steering ball.
+STEER_MODES = ("candidates", "proposal")
+
+__all__ = ["MODEL_FORMAT", "NotFittedError", "STEER_MODES", "SequenceModel", "SteeringSettings",
+           "default_steering", "is_sequence_model"]
+
+
+@dataclass(frozen=True)
+class SteeringSettings:
+    """How a model steers: ``k`` candidates, the classic steer's ``classic_weight`` in
+    the mixture, the steering range (``None``: the model's training step) and the
+    ``mode`` (one of :data:`STEER_MODES`). See :class:`derrt.steering.ModelSteer`."""
+
+    k: int = 10
+    classic_weight: float = 0.2
+    step_size: float | None = None
+    mode: str = "candidates"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k", _validate.integer("k", self.k, minimum=1))
+        object.__setattr__(self, "classic_weight", _validate.probability("classic_weight", self.classic_weight))
+        object.__setattr__(self, "step_size", _validate.real("step_size", self.step_size, minimum=0.0,
+                                                             strict=True, allow_none=True))
+        if self.mode not in STEER_MODES:
+            raise InvalidInputError(f"mode must be one of {STEER_MODES!r}, got {self.mode!r}")
+
+    def override(self, **values) -> SteeringSettings:
+        """These settings with every value that is not ``None`` replaced (an explicit value wins)."""
+        return replace(self, **{k: v for k, v in values.items() if v is not None})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: object) -> SteeringSettings:
+        """Rebuild saved settings, naming what is wrong with malformed ones."""
+        if not isinstance(data, dict) or set(data) - {"k", "classic_weight", "step_size", "mode"}:
+            raise InvalidInputError(f"malformed steering settings {data!r}")
+        return cls(**data)
 
 
 @runtime_checkable
 class SequenceModel(Protocol):
+    """What :class:`derrt.steering.ModelSteer` needs of a model.
+
+    ``score`` returns ``next_states=None`` when the model computes a node's state only
+    with :meth:`advance` (the GRU: its forward step is deferred to the node's first
+    expansion, so nodes never expanded never pay for it); ``advance`` is then called
+    once per node whose state is needed. A model that also has ``proposal(state)``
+    (a Gaussian mixture over the next step in the observer's step frame) can steer
+    in ``"proposal"`` mode.
+    """
+
     observer: Observer
+    steering_: SteeringSettings
 
     def initial_state(self, problem: Problem, step_size: float | None = None) -> np.ndarray:
         """State at the root, before any step: shape (state_size,). ``step_size`` is the
         planner's steering range (a model may observe the root in it)."""
 
     def score(self, state: np.ndarray, x_from: np.ndarray, candidates: np.ndarray, mu: np.ndarray,
-              features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(k,) log-likelihoods and (k, state_size) next states, one vectorised call."""
+              features: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(k,) log-likelihoods and (k, state_size) next states (or None), one vectorised call."""
 
     def advance(self, state: np.ndarray, x_from: np.ndarray, x_to: np.ndarray,
                 features: np.ndarray) -> np.ndarray:
@@ -48,5 +105,12 @@ class SequenceModel(Protocol):
     def save(self, path) -> None: ...
 
 
-class NotFittedError(ValueError):
-    """A model was used before ``fit`` (or ``load``)."""
+def is_sequence_model(obj: object) -> bool:
+    """Whether ``obj`` has the seam's methods and an observer (fitted or not)."""
+    return all(callable(getattr(obj, m, None)) for m in ("initial_state", "score", "advance")) \
+        and hasattr(obj, "observer")
+
+
+def default_steering(model) -> SteeringSettings:
+    """The settings of a model fitted without a recipe: k = 10, classic weight 0.2, its training step."""
+    return SteeringSettings(step_size=getattr(model, "step_size_", None))

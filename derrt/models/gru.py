@@ -39,7 +39,7 @@ from torch import nn
 from .. import _validate
 from ..exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from ..observers import LocalPatch, Observer, refuse_agents
-from .base import NotFittedError
+from .base import NotFittedError, default_steering
 
 #: Bounds of the log standard deviations (in steering ranges): keeps the density finite.
 LOG_SD_RANGE = (-4.0, 1.0)
@@ -197,6 +197,26 @@ class GRUSteering:
         """Log-density of each candidate's step under the node's Gaussian; next states on demand."""
         return gaussian_log_density(state[-HEAD:], features[:, :2]), None
 
+    # -- the fast path ModelSteer takes for state upkeep (same numbers as advance) ------------
+    def point_codes(self, problem, points: np.ndarray, step_size: float) -> np.ndarray:
+        """What a step's embedding takes from its end point alone (its observation without
+        the step, through the CNN for a patch, times the embedding's weights): (m, E).
+        A tree node's point never moves, so the planner computes this once per node."""
+        self._net()
+        obs = self.observer.observe(problem, points, points, step_size)          # zero steps
+        return self._step.point_codes(obs[:, 2:])
+
+    def advance_chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        """The states after each step of a chain (L, state_size) from ``state``, given the
+        steps in the observer's frame (L, 2) and the end points' :meth:`point_codes` (L, E)."""
+        return self._step.chain(state[None], steps[:, None], codes[:, None])[:, 0]
+
+    def proposal(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """The node's Gaussian over the next step (the observer's step frame): means (1, 2)
+        and log standard deviations (1, 2), one row per equally weighted component."""
+        head = state[-HEAD:]
+        return head[None, :2], head[None, 2:]
+
     def advance(self, state, x_from, x_to, features):
         self._net()
         return self._step(state, features)
@@ -281,6 +301,7 @@ class GRUSteering:
         self.history_ = history
         self.best_val_nll_ = best
         self.step_size_ = float(traces.step_size)
+        self.steering_ = default_steering(self)
         return self
 
     def log_likelihood(self, traces) -> float:
@@ -290,7 +311,7 @@ class GRUSteering:
 
     # -- files -----------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
-        from .io import save_model
+        from .files import save_model
 
         arrays = {f"net.{k}": v.detach().numpy() for k, v in self._net().state_dict().items()}
         save_model(path, self, arrays, {"hidden": self.hidden, "layers": self.layers, "embed": self.embed,
@@ -317,6 +338,7 @@ class GRUSteering:
         net.load_state_dict(state)
         model._set_net(net)
         model.step_size_ = _validate.real("step_size", hyper["step_size"], minimum=0.0, strict=True)
+        model.steering_ = default_steering(model)
         return model
 
 
@@ -350,6 +372,10 @@ class NumpyStep:
         self.gru = [(w[f"gru.weight_ih_l{i}"].T, w[f"gru.bias_ih_l{i}"], w[f"gru.weight_hh_l{i}"].T,
                      w[f"gru.bias_hh_l{i}"]) for i in range(self.layers)]
         self.head = (w["head.weight"].T, w["head.bias"])
+        # the r and z gate columns halved, for sigmoid(x) = (1 + tanh(x / 2)) / 2 in chain()
+        half = np.ones(3 * self.hidden)
+        half[:2 * self.hidden] = 0.5
+        self._fused = [(w_ih * half, b_ih * half, w_hh * half, b_hh * half) for w_ih, b_ih, w_hh, b_hh in self.gru]
         self._codes: dict[bytes, np.ndarray] = {}
 
     def patch_code(self, cells: np.ndarray) -> np.ndarray:
@@ -382,6 +408,44 @@ class NumpyStep:
         y = np.maximum(x[self._cols[layer]] @ weight + bias, 0.0).reshape(h - 2, w - 2, -1)
         h2, w2 = (h - 2) // 2, (w - 2) // 2
         return y[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2, -1).max(axis=(1, 3))
+
+    def point_codes(self, point_obs: np.ndarray) -> np.ndarray:
+        """Observations without their step (m, F - 2) -> the embedding's input from them plus
+        its bias (m, E): a step's embedding is then ``tanh(step @ W_step + code)``."""
+        if self.patch:
+            point_obs = np.stack([self.patch_code(cells) for cells in point_obs])
+        return point_obs @ self.embed[0][2:] + self.embed[1]
+
+    def chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        """Many steps in a row for P independent rows at once: state (P, layers*H + HEAD),
+        steps (L, P, 2), codes (L, P, E) -> the state after each step (L, P, layers*H + HEAD).
+
+        Layer by layer: a layer's input gates for the whole chain are one matrix
+        product, and only its recurrent product runs step by step. The gates use
+        sigmoid(x) = (1 + tanh(x / 2)) / 2 on weights pre-scaled by 1/2 (``_fused``).
+        """
+        n_steps, rows = steps.shape[0], steps.shape[1]
+        n_h = self.hidden
+        x = np.tanh(steps @ self.embed[0][:2] + codes)                         # (L, P, E)
+        out = np.empty((n_steps, rows, self.layers * n_h + HEAD))
+        for i, (w_ih, b_ih, w_hh, b_hh) in enumerate(self._fused):
+            gi = x @ w_ih + b_ih                                               # (L, P, 3H)
+            h = state[:, i * n_h:(i + 1) * n_h]
+            hs = out[:, :, i * n_h:(i + 1) * n_h]
+            for t in range(n_steps):
+                gh = h @ w_hh + b_hh
+                g = gi[t]
+                rz = np.tanh(g[:, :2 * n_h] + gh[:, :2 * n_h])                  # 2 sigmoid(.) - 1
+                n = np.tanh(g[:, 2 * n_h:] + (0.5 + 0.5 * rz[:, :n_h]) * gh[:, 2 * n_h:])
+                z = 0.5 + 0.5 * rz[:, n_h:]
+                h = n + z * (h - n)
+                hs[t] = h
+            x = hs
+        g = x @ self.head[0] + self.head[1]
+        lo, hi = LOG_SD_RANGE
+        out[..., -HEAD:-2] = g[..., :2]
+        out[..., -2:] = lo + (hi - lo) / (1.0 + np.exp(-g[..., 2:]))
+        return out
 
     def __call__(self, state: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """One step; without a patch, rows of ``state`` and ``obs`` are stepped at once."""

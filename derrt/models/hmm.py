@@ -23,10 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import InvalidInputError
+from .. import _validate
+from ..exceptions import InvalidInputError, InvalidTypeError
 from ..observers import Landmarks, Observer, refuse_agents
 from . import hmm_math
-from .base import NotFittedError
+from .base import NotFittedError, default_steering
 
 
 class HMMSteering:
@@ -36,13 +37,16 @@ class HMMSteering:
 
     def __init__(self, n_states: int = 3, observer: Observer | None = None, *, n_iter: int = 100,
                  tol: float = 1e-3, variance_floor: float = 1e-3, seed: int = 0) -> None:
-        self.n_states = n_states
-        self.observer = observer if observer is not None else Landmarks()
-        refuse_agents(self.observer, self.kind, "AgentsHMMSteering")
-        self.n_iter = n_iter
-        self.tol = tol
-        self.variance_floor = variance_floor
-        self.seed = seed
+        self.n_states = _validate.integer("n_states", n_states, minimum=1)
+        observer = observer if observer is not None else Landmarks()
+        if not all(hasattr(observer, a) for a in ("observe", "steps", "feature_names", "name", "config")):
+            raise InvalidTypeError(f"observer must be a derrt observer (see derrt.observers), got {observer!r}")
+        refuse_agents(observer, self.kind, "AgentsHMMSteering")
+        self.observer = observer
+        self.n_iter = _validate.integer("n_iter", n_iter, minimum=1)
+        self.tol = _validate.real("tol", tol, minimum=0.0)
+        self.variance_floor = _validate.real("variance_floor", variance_floor, minimum=0.0, strict=True)
+        self.seed = _validate.integer("seed", seed, minimum=0)
 
     # -- the SequenceModel seam ------------------------------------------------------------
     @property
@@ -102,6 +106,7 @@ class HMMSteering:
             variance_floor=self.variance_floor)
         self._set_params(params)
         self.step_size_ = float(traces.step_size)
+        self.steering_ = default_steering(self)
         return self
 
     def _params(self) -> hmm_math.HMMParams:
@@ -112,7 +117,7 @@ class HMMSteering:
 
     # -- files -----------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
-        from .io import save_model
+        from .files import save_model
 
         p = self._params()
         save_model(path, self, {"log_pi": p.log_pi, "log_a": p.log_a, "means": p.means,
@@ -146,7 +151,6 @@ class HMMSteering:
                 f"the model's emissions have {f} features but its observer {observer.name!r} "
                 f"gives {len(model.feature_names)} ({', '.join(model.feature_names)})")
         model._set_params(params)
-        from .. import _validate
-
         model.step_size_ = _validate.real("step_size", hyper["step_size"], minimum=0.0, strict=True)
+        model.steering_ = default_steering(model)
         return model

@@ -84,6 +84,24 @@ class AgentsGRUSteering(GRUSteering):
         heads = state.reshape(-1, self.slot_size)[:, -HEAD:]                       # (pairs, 4)
         return _mixture(gaussian_log_density(heads[None], features[:, None, :2])), None
 
+    def point_codes(self, problem, points: np.ndarray, step_size: float) -> np.ndarray:
+        """Every pair's embedding input from the end point (m, pairs * E)."""
+        self._net()
+        pairs = self.observer.pairs(self.observer.observe(problem, points, points, step_size))  # (m, P, 11)
+        return self._step.point_codes(pairs[..., 2:]).reshape(len(points), -1)
+
+    def advance_chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        rows = state.reshape(-1, self.slot_size)
+        p = len(rows)
+        out = self._step.chain(rows, np.broadcast_to(steps[:, None], (len(steps), p, 2)),
+                               codes.reshape(len(steps), p, -1))
+        return out.reshape(len(steps), -1)
+
+    def proposal(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """Every pair's Gaussian over the next step: means and log standard deviations (pairs, 2)."""
+        heads = state.reshape(-1, self.slot_size)[:, -HEAD:]
+        return heads[:, :2], heads[:, 2:]
+
     def advance(self, state, x_from, x_to, features):
         self._net()
         pairs = self.observer.pairs(features[None])[0]                            # (pairs, 11)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..exceptions import InvalidInputError
 from ..traces import TraceSet, collect_traces
+from .base import SteeringSettings
 
 
 def _hmm():
@@ -57,26 +58,44 @@ class Recipe:
     samples: int       # RRT* iterations per training instance (the paper: 10,000)
     description: str
     build: Callable[[], object]
+    #: the steering settings the model carries (``model.steering_``), chosen on the val
+    #: split by the sweep named in ``tuned_by``; the step size is the training step
+    steering: dict
+    tuned_by: str
 
 
 RECIPES = {
     "narrow_passage_hmm": Recipe("narrow_passage", 200, 10_000,
-                                 "3-state HMM, Landmarks observer, 200 RRT* traces of 10k iterations", _hmm),
+                                 "3-state HMM, Landmarks observer, 200 RRT* traces of 10k iterations", _hmm,
+                                 {"k": 80, "classic_weight": 0.2, "mode": "candidates"},
+                                 "python benchmarks/narrow_passage.py --sweep hmm"),
     "narrow_passage_gru": Recipe("narrow_passage", 200, 10_000,
-                                 "GRU 2x32, Landmarks observer with offsets, the same 200 traces", _passage_gru),
+                                 "GRU 2x32, Landmarks observer with offsets, the same 200 traces", _passage_gru,
+                                 {"k": 80, "classic_weight": 0.0, "mode": "candidates"},
+                                 "python benchmarks/narrow_passage.py --sweep gru"),
     "bug_trap_gru": Recipe("bug_trap", 1000, 10_000,
-                           "CNN-GRU 2x32 over 21x21 patches, 1,000 RRT* traces of 10k iterations", _bug_trap_gru),
+                           "CNN-GRU 2x32 over 21x21 patches, 1,000 RRT* traces of 10k iterations", _bug_trap_gru,
+                           {"k": 40, "classic_weight": 0.2, "mode": "candidates"},
+                           "python benchmarks/bug_trap.py --sweep"),
     "roundabout_gru": Recipe("roundabout", 200, 100,
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
                              "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)",
-                             _roundabout_gru),
+                             _roundabout_gru, {"k": 10, "classic_weight": 0.2, "mode": "candidates"},
+                             "python benchmarks/roundabout.py --sweep gru"),
     "roundabout_hmm": Recipe("roundabout", 200, 100,
-                             "per-agent 3-state HMM, Agents observer, the same traces", _roundabout_hmm),
+                             "per-agent 3-state HMM, Agents observer, the same traces", _roundabout_hmm,
+                             {"k": 20, "classic_weight": 0.2, "mode": "candidates"},
+                             "python benchmarks/roundabout.py --sweep hmm"),
 }
 
 #: Time steps between two traces cut from one roundabout episode (about 3 per episode, as the paper's
 #: 600 sequences from 200 maps).
 ROUNDABOUT_EVERY = 15
+
+
+def recipe_steering(name: str, model) -> SteeringSettings:
+    """The settings recipe ``name`` gives its model: the val-chosen ones at the model's training step."""
+    return SteeringSettings(**RECIPES[name].steering, step_size=model.step_size_)
 
 
 def train(name: str, out: str | Path | None = None, *, n_traces: int | None = None,
@@ -111,6 +130,7 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     if hasattr(model, "progress"):
         model.progress = progress
     model.fit(traces)
+    model.steering_ = recipe_steering(name, model)
     if out is None:
         out = Path(__file__).resolve().parent / "pretrained" / f"{name}.npz"
     model.save(out)
