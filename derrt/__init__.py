@@ -17,7 +17,7 @@ from .episodes import Episode, simulate
 from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
-from .steering import Steer
+from .steering import ModelSteer, Steer
 from .traces import TraceSet, collect_traces
 from .tree import TreeSnapshot
 from .world import World
@@ -39,6 +39,7 @@ __all__ = [
     "Episode",
     "InvalidInputError",
     "InvalidTypeError",
+    "ModelSteer",
     "PlanResult",
     "PlannerConfig",
     "Scenario",

@@ -1,12 +1,14 @@
-"""The ``derrt`` command line: ``derrt plan`` plans on a demo world or a world file."""
+"""The ``derrt`` command line: ``derrt plan`` plans with RRT* or DeRRT* (``--model``) on a
+demo world, a generated instance (``ENV:SPLIT:SEED``, e.g. ``narrow_passage:test:3``) or
+a world file; ``derrt train`` retrains a shipped model."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from .envs import DEMOS, demo
-from .exceptions import DerrtError
+from .envs import DEMOS, ENVS, demo
+from .exceptions import DerrtError, InvalidInputError
 from .problem import Problem
 from .rrtstar import plan
 from .world import load_world_file
@@ -15,12 +17,22 @@ from .world import load_world_file
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="derrt", description="Learned sampling-based motion planning.")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("plan", help="plan with RRT* and draw the tree and path")
+    p = sub.add_parser("plan", help="plan with RRT* (or DeRRT* with --model) and draw the tree and path")
     p.add_argument("--world", default="forest",
-                   help=f"a demo world ({', '.join(sorted(DEMOS))}) or a JSON world file")
+                   help=f"a demo world ({', '.join(sorted(DEMOS))}), a generated instance ENV:SPLIT:SEED "
+                        f"(ENV one of {', '.join(sorted(ENVS))}; e.g. narrow_passage:test:3) or a JSON world file")
+    p.add_argument("--model", default=None,
+                   help="plan with DeRRT*: a shipped model's name (e.g. narrow_passage_gru) or a model file; "
+                        "its carried settings apply unless --k/--classic-weight/--mode/--step-size are given")
+    p.add_argument("--k", type=int, default=None, help="DeRRT* candidates per expansion (default: the model's)")
+    p.add_argument("--classic-weight", type=float, default=None,
+                   help="DeRRT* weight of the classic steer in the mixture (default: the model's)")
+    p.add_argument("--mode", choices=("candidates", "proposal"), default=None,
+                   help="DeRRT* steer mode (default: the model's)")
     p.add_argument("--samples", type=int, default=3000, help="planner iterations (default 3000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--step-size", type=float, default=None, help="steering range (default: the world's)")
+    p.add_argument("--step-size", type=float, default=None,
+                   help="steering range (default: the model's, else the instance's or the world's)")
     p.add_argument("--goal-bias", type=float, default=0.05)
     p.add_argument("--collision", choices=("auto", "vector", "fcl"), default="auto")
     p.add_argument("--out", default=None, help="write a picture of the tree and path here (PNG)")
@@ -60,22 +72,53 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _world(spec: str) -> tuple[Problem, float | None]:
+    """The problem and its step size named by ``--world``."""
+    if spec in DEMOS:
+        scenario = demo(spec)
+        return scenario.problem, scenario.step_size
+    env, _, rest = spec.partition(":")
+    if env in ENVS:
+        split, _, seed = rest.partition(":")
+        if not seed.isdigit():
+            raise InvalidInputError(f"a generated instance is ENV:SPLIT:SEED (e.g. {env}:test:3), got {spec!r}")
+        scenario = ENVS[env](split, int(seed))
+        return scenario.problem, scenario.step_size
+    data = load_world_file(spec)
+    return Problem.from_dict(data), data.get("step_size")
+
+
+def _load_model(spec: str):
+    from pathlib import Path
+
+    from .models import load, pretrained
+
+    if spec in pretrained():
+        return pretrained(spec)
+    if Path(spec).is_file():
+        return load(spec)
+    raise InvalidInputError(f"--model {spec!r} is neither a shipped model ({', '.join(pretrained())}) nor a file")
+
+
 def _plan(args: argparse.Namespace) -> int:
-    if args.world in DEMOS:
-        scenario = demo(args.world)
-        problem, step = scenario.problem, scenario.step_size
-    else:
-        data = load_world_file(args.world)
-        problem, step = Problem.from_dict(data), data.get("step_size")
-    step = args.step_size if args.step_size is not None else step
-    result = plan(problem, max_samples=args.samples, seed=args.seed, step_size=step,
-                  goal_bias=args.goal_bias, collision=args.collision)
+    problem, step = _world(args.world)
+    settings = {"k": args.k, "classic_weight": args.classic_weight, "mode": args.mode}
+    if args.model is None:
+        if any(v is not None for v in settings.values()):
+            raise InvalidInputError("--k, --classic-weight and --mode configure DeRRT*: give --model too")
+        step = args.step_size if args.step_size is not None else step
+        result = plan(problem, max_samples=args.samples, seed=args.seed, step_size=step,
+                      goal_bias=args.goal_bias, collision=args.collision)
+    else:   # the model's carried step size unless --step-size is given
+        result = plan(problem, model=_load_model(args.model), max_samples=args.samples, seed=args.seed,
+                      step_size=args.step_size, goal_bias=args.goal_bias, collision=args.collision, **settings)
     s = result.stats
     cost = f"{result.cost:.3f}" if result.solved else "inf"
     print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "
           f"valid_moves={s.valid_moves} rejected_moves={s.rejected_moves} "
           f"collision_checks={s.collision_checks} time={s.time_s:.3f}s "
-          f"first_solution_sample={s.first_solution_sample}")
+          f"first_solution_sample={s.first_solution_sample}"
+          + (f" steer_time={s.steer_time_s:.3f}s" if args.model else ""))
     if args.out:
         from .viz import plot
 

@@ -68,3 +68,27 @@ def test_cli_uses_the_world_files_step_size(tmp_path, capsys):
 def test_cli_reports_an_unwritable_picture(tmp_path, capsys):
     assert main(["plan", "--world", "empty", "--samples", "20", "--out", str(tmp_path / "no" / "x.png")]) == 2
     assert "cannot write" in capsys.readouterr().err
+
+
+def test_cli_plans_with_a_shipped_model_on_a_generated_instance(tmp_path, capsys):
+    out = tmp_path / "np.png"
+    assert main(["plan", "--world", "narrow_passage:test:3", "--model", "narrow_passage_gru", "--samples", "600",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "status=EXACT" in printed and "steer_time=" in printed and out.stat().st_size > 0
+    # the same run through the API, with the model's carried settings
+    from derrt.envs import narrow_passage
+    from derrt.models import pretrained
+
+    r = derrt.plan(narrow_passage("test", 3).problem, model=pretrained("narrow_passage_gru"), max_samples=600,
+                   seed=0)
+    assert f"cost={r.cost:.3f}" in printed
+
+
+def test_cli_model_errors(tmp_path, capsys):
+    assert main(["plan", "--world", "channel", "--model", "no_such_model"]) == 2
+    assert "neither a shipped model" in capsys.readouterr().err
+    assert main(["plan", "--world", "channel", "--k", "5"]) == 2
+    assert "give --model too" in capsys.readouterr().err
+    assert main(["plan", "--world", "narrow_passage:test"]) == 2
+    assert "ENV:SPLIT:SEED" in capsys.readouterr().err
