@@ -4,8 +4,10 @@ Protocol (docs/benchmarks.md has the figures):
 - test instances ``bug_trap("test", i)`` for i in 0..runs-1: the trap rotated and moved at
   random, start in the chamber, goal outside; step size 4, goal radius 2, goal bias
   0.05, point robot; planner seed i. The model is the shipped ``bug_trap_gru`` (a CNN-GRU
-  over 21x21 raster patches, trained on 1,000 RRT* traces of the *train* split only); its
-  k and classic weight were chosen on the val split (``--sweep``), never on test.
+  over 21x21 raster patches, trained on 1,000 RRT* traces of the *train* split only), with
+  the steering settings it carries, chosen on the val split (``--sweep``), never on test.
+- equal wall-clock time, paired: on each instance RRT* (same seed) plans for the time
+  DeRRT*/GRU took to reach 4,000 samples on it (its checkpoint's time), in the same run.
 - each run plans 10,000 iterations and records its best cost at the checkpoints
   (``plan(..., checkpoints=...)``): a run is a prefix of any longer run with the same
   seed, so that is exactly the cost a run stopped there would return.
@@ -33,51 +35,56 @@ import time
 from pathlib import Path
 
 import numpy as np
+from common import shipped, time_row, time_split
 
 import derrt
 from derrt.collision import make_checker
 from derrt.envs import bug_trap
-from derrt.models import pretrained
 from derrt.steering import ModelSteer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 BUDGETS = [500, 1000, 1500, 2000, 2700, 3000, 4000, 5000, 6000, 8000, 10000]
 PLANNERS = ("RRT*", "DeRRT*/GRU")
-#: DeRRT*/GRU's (k, classic weight), chosen on the val split (benchmarks/results/bug_trap_sweep.md)
-SETTINGS = (40, 0.2)
-_loaded: dict = {}
+#: DeRRT*'s budget whose wall-clock time RRT* gets in the equal-time comparison
+EQUAL_TIME_BUDGET = 4000
 
 
-def steer_for(planner: str, k: int, weight: float):
-    if planner == "RRT*":
-        return None
-    if "model" not in _loaded:
-        _loaded["model"] = pretrained("bug_trap_gru")
-    return ModelSteer(_loaded["model"], k=k, classic_weight=weight)
+def steer_for(planner: str, overrides: dict | None = None):
+    """None for RRT*; else the shipped model's steer with its carried settings (``overrides``
+    replace some, for the val sweep)."""
+    return None if planner == "RRT*" else ModelSteer(shipped("bug_trap_gru"), **(overrides or {}))
 
 
-def run_one(i: int, planner: str, budgets: list[int], split: str, k: int, weight: float,
+def run_one(i: int, planner: str, budgets: list[int], split: str, overrides: dict | None = None,
             scale: float = 1.0) -> dict:
     sc = bug_trap(split, i, scale=scale)
-    r = derrt.plan(sc.problem, steer=steer_for(planner, k, weight), max_samples=budgets[-1], seed=i,
+    r = derrt.plan(sc.problem, steer=steer_for(planner, overrides), max_samples=budgets[-1], seed=i,
                    step_size=sc.step_size, checkpoints=budgets)
     s = r.stats
     row = {"planner": planner, "instance": i, "split": split, "scale": scale, "solved": int(r.solved),
            "first_solution_sample": "" if s.first_solution_sample is None else s.first_solution_sample,
-           "time_s": round(s.time_s, 4), "us_per_iteration": round(s.time_s / s.samples * 1e6, 2),
-           "nodes": s.nodes, "collision_checks": s.collision_checks}
+           "time_s": round(s.time_s, 4), **time_row(s), "nodes": s.nodes, "collision_checks": s.collision_checks}
     for c in s.checkpoints:
         row[f"cost@{c.samples}"] = round(c.cost, 4) if math.isfinite(c.cost) else ""
         moves = c.valid_moves + c.rejected_moves
         row[f"valid@{c.samples}"] = round(c.valid_moves / moves, 4) if moves else ""
+        row[f"time@{c.samples}"] = round(c.time_s, 4)
     return row
 
 
-def run_all(planners, runs: int, budgets: list[int], split: str, k: int, weight: float, n_jobs: int,
+def run_timed(i: int, split: str, seconds: float) -> dict:
+    """RRT* on instance i for ``seconds`` of wall-clock time (no sample limit in practice)."""
+    sc = bug_trap(split, i)
+    r = derrt.plan(sc.problem, max_samples=10_000_000, time_limit=seconds, seed=i, step_size=sc.step_size)
+    return {"instance": i, "seconds": seconds, "samples": r.stats.samples, "solved": int(r.solved),
+            "cost": r.cost}
+
+
+def run_all(planners, runs: int, budgets: list[int], split: str, n_jobs: int, overrides: dict | None = None,
             scale: float = 1.0) -> list[dict]:
     from joblib import Parallel, delayed
 
-    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, budgets, split, k, weight, scale)
+    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, budgets, split, overrides, scale)
                                    for p in planners for i in range(runs))
 
 
@@ -143,7 +150,7 @@ def figures(by: dict, budgets: list[int], out: Path) -> None:
     fig.savefig(out, dpi=110)
 
 
-def heat_map(out: Path, instance: int, runs: int, samples: int, k: int, weight: float) -> None:
+def heat_map(out: Path, instance: int, runs: int, samples: int) -> None:
     from derrt.viz import draw_world, new_figure
 
     sc = bug_trap("test", instance)
@@ -151,7 +158,7 @@ def heat_map(out: Path, instance: int, runs: int, samples: int, k: int, weight: 
     fig.set_size_inches(12, 6.4)
     for j, planner in enumerate(PLANNERS):
         ax = fig.add_subplot(1, 2, j + 1)
-        pts = np.concatenate([derrt.plan(sc.problem, steer=steer_for(planner, k, weight), max_samples=samples,
+        pts = np.concatenate([derrt.plan(sc.problem, steer=steer_for(planner), max_samples=samples,
                                          seed=seed, step_size=sc.step_size).tree.nodes for seed in range(runs)])
         (x0, x1), (y0, y1) = sc.problem.world.bounds
         h, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=[110, 110], range=[[x0, x1], [y0, y1]])
@@ -162,53 +169,15 @@ def heat_map(out: Path, instance: int, runs: int, samples: int, k: int, weight: 
     fig.savefig(out, dpi=100)
 
 
-def time_split(runs: int, samples: int, k: int, weight: float) -> str:
-    """Where DeRRT*/GRU's time goes: the steer (and the net's forward steps inside it)
-    against the rest of the iteration, over val runs in this process."""
-    model = pretrained("bug_trap_gru")
-    spent = {"propose": 0.0, "advance": 0.0}
-    calls = {"advance": 0}
-    step = model._step
-
-    def timed_step(state, obs):
-        t = time.perf_counter()
-        try:
-            return step(state, obs)
-        finally:
-            spent["advance"] += time.perf_counter() - t
-            calls["advance"] += 1
-
-    class TimedSteer(ModelSteer):
-        def propose(self, tree, i_near, x_rand):
-            t = time.perf_counter()
-            try:
-                return super().propose(tree, i_near, x_rand)
-            finally:
-                spent["propose"] += time.perf_counter() - t
-
-    model._step = timed_step
-    total = {"RRT*": 0.0, "DeRRT*/GRU": 0.0}
-    nodes = {"RRT*": 0, "DeRRT*/GRU": 0}
-    for i in range(runs):
-        sc = bug_trap("val", i)
-        for planner in total:
-            steer = None if planner == "RRT*" else TimedSteer(model, k=k, classic_weight=weight)
-            r = derrt.plan(sc.problem, steer=steer, max_samples=samples, seed=i, step_size=sc.step_size)
-            total[planner] += r.stats.time_s
-            nodes[planner] += r.stats.nodes
-    n = runs * samples
-    us = {p: 1e6 * t / n for p, t in total.items()}
-    prop, adv = 1e6 * spent["propose"] / n, 1e6 * spent["advance"] / n
-    return "\n".join([
-        f"| | µs per iteration ({runs} val runs x {samples} samples, one process) |", "|---|---:|",
-        f"| RRT* | {us['RRT*']:.0f} |",
-        f"| DeRRT*/GRU | {us['DeRRT*/GRU']:.0f} ({us['DeRRT*/GRU'] / us['RRT*']:.2f}x) |",
-        f"| of which the steer (`ModelSteer.propose`) | {prop:.0f} |",
-        f"| of which, inside it, the net's forward steps (`advance`, {calls['advance']} calls, "
-        f"{1e6 * spent['advance'] / max(calls['advance'], 1):.0f} µs each) | {adv:.0f} |",
-        f"| of which the rest: tree, neighbours, collision checks | {us['DeRRT*/GRU'] - prop:.0f} |",
-        f"| tree nodes at the end, RRT* / DeRRT*/GRU (mean) | {nodes['RRT*'] / runs:.0f} / "
-        f"{nodes['DeRRT*/GRU'] / runs:.0f} |"])
+def time_split_table(runs: int, samples: int) -> str:
+    """Where DeRRT*/GRU's time per iteration goes, over val runs in this process, one
+    planner after the other on each instance."""
+    rows = {p: [run_one(i, p, [samples], "val") for i in range(runs)] for p in PLANNERS}
+    nodes = {p: statistics.mean(r["nodes"] for r in rs) for p, rs in rows.items()}
+    return "\n".join([f"{runs} val runs x {samples} samples per planner, one process; medians.\n",
+                      *time_split(rows),
+                      f"\nTree nodes at the end (mean): RRT* {nodes['RRT*']:.0f}, "
+                      f"DeRRT*/GRU {nodes['DeRRT*/GRU']:.0f}."])
 
 
 def sweep(runs: int, n_jobs: int) -> str:
@@ -217,7 +186,8 @@ def sweep(runs: int, n_jobs: int) -> str:
              "|---:|---:|---:|---:|---:|"]
     configs = [(k, w) for k in (10, 20, 40, 80) for w in (0.0, 0.2, 0.5)]
     for (k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [((1, 1.0), "RRT*")]:
-        rows = run_all([planner], runs, budgets, "val", k, w, n_jobs)
+        overrides = None if planner == "RRT*" else {"k": k, "classic_weight": w}
+        rows = run_all([planner], runs, budgets, "val", n_jobs, overrides)
         succ = float(np.isfinite(costs_at(rows, 2000)).mean())
         vf = statistics.mean(float(r["valid@4000"]) for r in rows)
         label = ("RRT*", "—") if planner == "RRT*" else (k, w)
@@ -225,6 +195,28 @@ def sweep(runs: int, n_jobs: int) -> str:
                      f"{vf:.3f} |")
         print(lines[-1], flush=True)
     return "\n".join(lines)
+
+
+def equal_time(by: dict, budget: int, n_jobs: int) -> list[str]:
+    """RRT* given, on each instance, the time DeRRT*/GRU took for ``budget`` samples there."""
+    from joblib import Parallel, delayed
+
+    de = by["DeRRT*/GRU"]
+    timed = Parallel(n_jobs=n_jobs)(delayed(run_timed)(int(r["instance"]), r["split"], float(r[f"time@{budget}"]))
+                                    for r in de)
+    d_cost = costs_at(de, budget)
+    r_cost = np.array([t["cost"] for t in timed])
+    both = np.isfinite(d_cost) & np.isfinite(r_cost)
+    samples = statistics.median(t["samples"] for t in timed)
+    return [f"\n### Equal wall-clock time: RRT* given DeRRT*/GRU's time for {budget} samples, per instance\n",
+            f"Median time {1e3 * statistics.median(float(r[f'time@{budget}']) for r in de):.0f} ms; RRT* ran "
+            f"{samples:.0f} samples in it (median).\n",
+            "| planner | solved | length (solved) | both solved | DeRRT* − RRT* length (paired) |",
+            "|---|---:|---:|---:|---:|",
+            f"| RRT* (equal time) | {int(np.isfinite(r_cost).sum())} of {len(de)} | {fmt(*mean_ci(r_cost))} | "
+            f"{int(both.sum())} | {fmt(*mean_ci(d_cost[both] - r_cost[both]))} |",
+            f"| DeRRT*/GRU @{budget} | {int(np.isfinite(d_cost).sum())} of {len(de)} | {fmt(*mean_ci(d_cost))} | "
+            "| |"]
 
 
 def main() -> int:
@@ -240,7 +232,7 @@ def main() -> int:
     if args.time_split:
         runs, samples = (3, 2000) if args.quick else (10, 10000)
         text = "## Bug trap: where the time per iteration goes\n\nCommand: `python benchmarks/bug_trap.py " \
-            f"--time-split{' --quick' if args.quick else ''}`\n\n" + time_split(runs, samples, *SETTINGS)
+            f"--time-split{' --quick' if args.quick else ''}`\n\n" + time_split_table(runs, samples)
         (RESULTS / f"bug_trap_time{suffix}.md").write_text(text + "\n")
         print(text)
         return 0
@@ -253,8 +245,8 @@ def main() -> int:
     t0 = time.perf_counter()
     runs = 8 if args.quick else args.runs
     budgets = [b for b in BUDGETS if b <= 3000] if args.quick else BUDGETS
-    k, w = SETTINGS
-    rows = run_all(PLANNERS, runs, budgets, "test", k, w, args.jobs)
+    s = shipped("bug_trap_gru").steering_
+    rows = run_all(PLANNERS, runs, budgets, "test", args.jobs)
     # keyed and sorted by instance, so the two planners' lists pair up run for run
     by = {p: sorted((r for r in rows if r["planner"] == p), key=lambda r: r["instance"]) for p in PLANNERS}
     assert [r["instance"] for r in by["RRT*"]] == [r["instance"] for r in by["DeRRT*/GRU"]]
@@ -264,7 +256,8 @@ def main() -> int:
         wr.writerows(rows)
     cmd = "python benchmarks/bug_trap.py" + (" --quick" if args.quick else "")
     md = [f"## Bug trap: {runs} test instances per planner, {budgets[-1]} samples each\n",
-          f"Command: `{cmd}` (DeRRT*/GRU: k = {k}, classic weight = {w}). Length: mean over the runs "
+          f"Command: `{cmd}` (DeRRT*/GRU with its carried settings: k = {s.k}, classic weight = "
+          f"{s.classic_weight}, mode {s.mode}). Length: mean over the runs "
           "solved by then ± the 95% t-interval's half-width.\n",
           "| samples | " + " | ".join(f"{p} solved | {p} length" for p in PLANNERS)
           + " | both solved | DeRRT* − RRT* length (paired) | " + " | ".join(f"{p} valid moves" for p in PLANNERS)
@@ -291,9 +284,9 @@ def main() -> int:
             d = costs_at(by["DeRRT*/GRU"], b)[solved]
             md.append(f"- DeRRT*/GRU at {b} on those instances: {np.isfinite(d).sum()} solved, "
                       f"mean length {fmt(*mean_ci(d))} (solved ones).")
-    us = {p: statistics.median(float(r["us_per_iteration"]) for r in by[p]) for p in PLANNERS}
-    md.append(f"\nTime per iteration over {budgets[-1]}-sample runs (median): RRT* {us['RRT*']:.0f} µs, "
-              f"DeRRT*/GRU {us['DeRRT*/GRU']:.0f} µs ({us['DeRRT*/GRU'] / us['RRT*']:.2f}x).")
+    md += [f"\nTime per iteration, per valid move and in the steer over the {budgets[-1]}-sample runs "
+           "(medians, this run):\n", *time_split(by)]
+    md += equal_time(by, min(EQUAL_TIME_BUDGET, budgets[-1]), args.jobs)
     leaks, pairs = leaked_traces(runs)
     md.append("\nTraining traces that solve a test map (start within a step, end in the goal, collision-free): "
               + (f"{leaks} of {pairs} pairs." if leaks >= 0 else "not checked (no saved traces)."))
@@ -301,7 +294,7 @@ def main() -> int:
     figures(by, budgets, fig)
     md.append(f"\nLength and valid moves against samples: `{fig.relative_to(RESULTS.parent.parent)}`.")
     heat = RESULTS / f"bug_trap_heat{suffix}.png"
-    heat_map(heat, 0, 3 if args.quick else 20, 2000 if args.quick else 4000, k, w)
+    heat_map(heat, 0, 3 if args.quick else 20, 2000 if args.quick else 4000)
     md.append(f"Tree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"

@@ -5,8 +5,11 @@ Protocol (docs/benchmarks.md has the figures):
   width ~U(0.2, 0.35), length ~U(26, 40), point robot, goal radius 1.5, step size 6,
   goal bias 0.05; planner seed i. Fixed on RRT* alone before DeRRT* was evaluated.
 - the models are the shipped ``narrow_passage_hmm`` and ``narrow_passage_gru`` (trained
-  on the train split only); each one's k and classic weight were chosen on the val
-  split (``--sweep hmm``, ``--sweep gru``), never on test.
+  on the train split only), with the steering settings they carry (``model.steering_``),
+  chosen on the val split (``--sweep hmm``, ``--sweep gru``), never on test.
+- time per iteration, per valid move and in the steer (``Stats.steer_time_s``) are
+  medians over runs of exactly 600 samples, every planner in the same run; equal
+  wall-clock time gives RRT* the median time DeRRT* takes for 600 samples.
 - each run plans up to ``--max-samples`` iterations; because a run is a prefix of any
   longer run with the same seed, success at a budget b is ``first_solution_sample <= b``
   and success at a time t is ``first_solution_time <= t``.
@@ -20,17 +23,16 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 import statistics
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from common import shipped, summary, time_row, time_split
 
 import derrt
 from derrt.envs import narrow_passage
-from derrt.models import pretrained
 from derrt.steering import ModelSteer
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -38,31 +40,28 @@ BUDGETS = [100, 200, 400, 600, 1000, 2000]
 RRT_SAMPLES = 8000   # RRT* iterations per run: enough to outlast DeRRT*'s time for 600 samples
 PAPER = {"RRT*": "3.83% (±1.68)", "DeRRT*/HMM": "24.02% (±3.74)", "DeRRT*/GRU": "47.67% (±4.38)"}
 MODELS = {"DeRRT*/HMM": "narrow_passage_hmm", "DeRRT*/GRU": "narrow_passage_gru"}
-#: (k, classic weight) per model, chosen on the val split (benchmarks/results/narrow_passage_sweep*.md)
-SETTINGS = {"DeRRT*/HMM": (80, 0.2), "DeRRT*/GRU": (80, 0.0)}
 
 
-_loaded: dict = {}   # each process loads each shipped model once
+def steer_for(planner: str, overrides: dict | None = None):
+    """None for RRT*; else the shipped model's steer with its carried settings (``overrides``
+    replace some, for the val sweeps)."""
+    return None if planner == "RRT*" else ModelSteer(shipped(MODELS[planner]), **(overrides or {}))
 
 
-def steer_for(planner: str, k: int, weight: float):
-    if planner == "RRT*":
-        return None
-    if planner not in _loaded:
-        _loaded[planner] = pretrained(MODELS[planner])
-    return ModelSteer(_loaded[planner], k=k, classic_weight=weight)
+def carried(planner: str) -> str:
+    s = shipped(MODELS[planner]).steering_
+    return f"k = {s.k}, classic weight = {s.classic_weight}, mode {s.mode}"
 
 
-def run_one(i: int, planner: str, max_samples: int, split: str, k: int, weight: float) -> dict:
+def run_one(i: int, planner: str, max_samples: int, split: str, overrides: dict | None = None) -> dict:
     sc = narrow_passage(split, i)
-    steer = steer_for(planner, k, weight)
+    steer = steer_for(planner, overrides)
     r = derrt.plan(sc.problem, steer=steer, max_samples=max_samples, seed=i, step_size=sc.step_size)
     s = r.stats
     return {"planner": planner, "instance": i, "split": split, "solved": int(r.solved),
             "first_solution_sample": "" if s.first_solution_sample is None else s.first_solution_sample,
             "first_solution_time": "" if s.first_solution_time is None else round(s.first_solution_time, 5),
-            "time_s": round(s.time_s, 5), "samples": s.samples,
-            "us_per_iteration": round(s.time_s / s.samples * 1e6, 2),
+            "time_s": round(s.time_s, 5), "samples": s.samples, **time_row(s),
             "valid_moves": s.valid_moves, "rejected_moves": s.rejected_moves,
             "valid_fraction": round(s.valid_move_fraction, 4), "collision_checks": s.collision_checks,
             "nodes": s.nodes, "cost": round(r.cost, 4) if r.solved else ""}
@@ -78,25 +77,15 @@ def success_by_time(rows: list[dict], t: float) -> np.ndarray:
                     dtype=float)
 
 
-def summary(x: np.ndarray, batches: int = 5) -> str:
-    """Mean in %, ± the standard deviation over ``batches`` equal batches, and a 95% Wilson interval."""
-    n, p = len(x), float(np.mean(x))
-    sd = float(np.std([b.mean() for b in np.array_split(x, batches)], ddof=1)) \
-        if n >= 2 * batches else float("nan")
-    z = 1.96
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return f"{100 * p:.2f}% (±{100 * sd:.2f}; 95% CI {100 * (centre - half):.1f}–{100 * (centre + half):.1f})"
-
-
-def run_all(planners, runs: int, max_samples: int, split: str, settings: dict, n_jobs: int) -> list[dict]:
+def run_all(planners, runs: int, max_samples: int, split: str, n_jobs: int, overrides: dict | None = None) \
+        -> list[dict]:
     from joblib import Parallel, delayed
 
-    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, max_samples, split, *settings.get(p, (1, 1.0)))
+    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, max_samples, split, overrides)
                                    for p in planners for i in range(runs))
 
 
-def heat_map(out: Path, instance: int, runs: int, settings: dict) -> None:
+def heat_map(out: Path, instance: int, runs: int) -> None:
     from derrt.viz import draw_world, new_figure
 
     sc = narrow_passage("test", instance)
@@ -107,8 +96,7 @@ def heat_map(out: Path, instance: int, runs: int, settings: dict) -> None:
         ax = fig.add_subplot(1, len(planners), j + 1)
         pts = []
         for seed in range(runs):
-            steer = steer_for(planner, *settings.get(planner, (1, 1.0)))
-            pts.append(derrt.plan(sc.problem, steer=steer, max_samples=600, seed=seed,
+            pts.append(derrt.plan(sc.problem, steer=steer_for(planner), max_samples=600, seed=seed,
                                   step_size=sc.step_size).tree.nodes)
         pts = np.concatenate(pts)
         (x0, x1), (y0, y1) = sc.problem.world.bounds
@@ -120,16 +108,19 @@ def heat_map(out: Path, instance: int, runs: int, settings: dict) -> None:
     fig.savefig(out, dpi=110)
 
 
-def sweep(planner: str, runs: int, n_jobs: int) -> str:
-    lines = ["| k | classic weight | val success @600 | µs/iteration |", "|---:|---:|---:|---:|"]
-    for k in (5, 10, 20, 40, 80, 160):
-        for w in (0.0, 0.2, 0.5):
-            rows = run_all([planner], runs, 600, "val", {planner: (k, w)}, n_jobs)
-            lines.append(f"| {k} | {w} | {summary(success_at(rows, 600))} | "
-                         f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
-            print(lines[-1], flush=True)
-    rows = run_all(["RRT*"], runs, 600, "val", {}, n_jobs)
-    lines.append(f"| RRT* | — | {summary(success_at(rows, 600))} | "
+def sweep(planner: str, runs: int, n_jobs: int, modes=("candidates",)) -> str:
+    """Success on val at 600 samples per (mode, k, classic weight); with the
+    GRU also the direct-proposal mode (k does not apply to it)."""
+    lines = ["| mode | k | classic weight | val success @600 | µs/iteration |", "|---|---:|---:|---:|---:|"]
+    grid = [("candidates", k, w) for k in (5, 10, 20, 40, 80, 160) for w in (0.0, 0.2, 0.5)
+            if "candidates" in modes] + [("proposal", None, w) for w in (0.0, 0.2, 0.5) if "proposal" in modes]
+    for mode, k, w in grid:
+        rows = run_all([planner], runs, 600, "val", n_jobs, {"k": k, "classic_weight": w, "mode": mode})
+        lines.append(f"| {mode} | {k or '—'} | {w} | {summary(success_at(rows, 600))} | "
+                     f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
+        print(lines[-1], flush=True)
+    rows = run_all(["RRT*"], runs, 600, "val", n_jobs)
+    lines.append(f"| RRT* | — | — | {summary(success_at(rows, 600))} | "
                  f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
     return "\n".join(lines)
 
@@ -140,11 +131,13 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=500)
     ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--sweep", choices=("hmm", "gru"), help="sweep k and the weight of one model on the val split")
+    ap.add_argument("--modes", default="candidates",
+                    help="steer modes the sweep covers (comma-separated: candidates,proposal; GRU only)")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
     if args.sweep:
         planner = f"DeRRT*/{args.sweep.upper()}"
-        table = sweep(planner, 60 if args.quick else 200, args.jobs)
+        table = sweep(planner, 60 if args.quick else 200, args.jobs, tuple(args.modes.split(",")))
         text = f"## {planner} settings on the val split (600 samples)\n\n" + table
         name = "narrow_passage_sweep" + ("" if args.sweep == "hmm" else "_gru") + ("_quick" if args.quick else "")
         (RESULTS / f"{name}.md").write_text(text + "\n")
@@ -153,12 +146,12 @@ def main() -> int:
     runs = 60 if args.quick else args.runs
     t0 = time.perf_counter()
     # RRT* runs longer, so that "success at DeRRT*'s wall-clock time" is not cut short
-    rows = run_all(["RRT*"], runs, RRT_SAMPLES, "test", SETTINGS, args.jobs) + \
-        run_all(list(MODELS), runs, max(BUDGETS), "test", SETTINGS, args.jobs)
+    rows = run_all(["RRT*"], runs, RRT_SAMPLES, "test", args.jobs) + \
+        run_all(list(MODELS), runs, max(BUDGETS), "test", args.jobs)
     by = {p: [r for r in rows if r["planner"] == p] for p in ("RRT*", *MODELS)}
     # valid moves and time per iteration at the table's budget: dedicated 600-sample runs
     n600 = min(runs, 100)
-    at600 = {p: run_all([p], n600, 600, "test", SETTINGS, args.jobs) for p in by}
+    at600 = {p: run_all([p], n600, 600, "test", args.jobs) for p in by}
     suffix = "_quick" if args.quick else ""
     with open(RESULTS / f"narrow_passage{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -166,7 +159,7 @@ def main() -> int:
         w.writerows(rows)
 
     cmd = "python benchmarks/narrow_passage.py" + (" --quick" if args.quick else "")
-    settings = ", ".join(f"{p}: k = {k}, classic weight = {w}" for p, (k, w) in SETTINGS.items())
+    settings = ", ".join(f"{p}: {carried(p)}" for p in MODELS)
     md = [f"## Table I: narrow passage, {runs} test runs at 600 samples\n",
           f"Command: `{cmd}` ({settings}); ± is the standard deviation over 5 batches of runs.\n",
           "| planner | success @600 samples (this run) | paper | valid-move fraction† | µs/iteration† |",
@@ -176,6 +169,8 @@ def main() -> int:
         md.append(f"| {p} | {summary(success_at(rs, 600))} | {PAPER[p]} | {vf:.3f} | "
                   f"{statistics.median(r['us_per_iteration'] for r in at600[p]):.0f} |")
     md.append(f"\n† mean / median over runs of exactly 600 samples on the first {n600} test instances.")
+    md += [f"\n### Time per iteration, per valid move and in the steer (medians over the {n600} 600-sample runs, "
+           "one run of this script)\n", *time_split(at600)]
     md += ["\n### Success against the sample budget\n", "| samples | " + " | ".join(by) + " |",
            "|---:|" + "---:|" * len(by)]
     for b in BUDGETS:
@@ -192,7 +187,7 @@ def main() -> int:
         md.append(f"\n({short} of {runs} unsolved RRT* runs stopped before that time, at {RRT_SAMPLES} samples; "
                   "they count as failures.)")
     heat = RESULTS / f"narrow_passage_heat{suffix}.png"
-    heat_map(heat, instance=0, runs=10 if args.quick else 40, settings=SETTINGS)
+    heat_map(heat, instance=0, runs=10 if args.quick else 40)
     md.append(f"\nTree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"

@@ -21,6 +21,11 @@ weight) were chosen on the val split with 2 and 4 agents (``--sweep``), never on
     python benchmarks/roundabout.py --sweep gru     # settings on val seeds
     python benchmarks/roundabout.py --ablation      # the GRU blind to the agents; the training teacher
     python benchmarks/roundabout.py --paired        # DeRRT* against RRT* per episode (reads the CSV)
+    python benchmarks/roundabout.py --equal-time    # time split; RRT* given DeRRT*'s planning time
+
+Equal wall-clock time: RRT* replans with ``100 x r`` samples per step, r being DeRRT*'s
+planning time per step over RRT*'s at 100 samples, both measured on the same episodes
+in the same run (time per replanning grows about linearly with the samples).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from common import shipped, wilson
 
 import derrt
 from derrt.envs import roundabout
@@ -41,8 +47,6 @@ RESULTS = Path(__file__).resolve().parent / "results"
 AGENTS = (2, 4, 6, 8)
 PLANNERS = ("RRT*", "DeRRT*/HMM", "DeRRT*/GRU", "RRT*-joint")
 MODELS = {"DeRRT*/HMM": "roundabout_hmm", "DeRRT*/GRU": "roundabout_gru"}
-#: (k, classic weight) per model, chosen on val with 2 and 4 agents (--sweep; docs/benchmarks.md).
-SETTINGS = {"DeRRT*/HMM": (20, 0.2), "DeRRT*/GRU": (10, 0.2)}
 SAMPLES = {"RRT*": 100, "DeRRT*/HMM": 100, "DeRRT*/GRU": 100, "RRT*-joint": 5000}
 PAPER = {"RRT*": (0.82, 0.68, 0.22, 0.26), "DeRRT*/HMM": (1.00, 0.54, 0.30, 0.46),
          "DeRRT*/GRU": (1.00, 0.90, 0.33, 0.18), "RRT*-joint": (0.98, 0.46, 0.40, 0.00)}
@@ -50,36 +54,34 @@ PAPER_GRU_LENGTH = (96.75, 110.88, 111.31, 108.37)
 VAL_SEEDS = 1000          # val instances 1000, 1001, ... (the split's seeds are disjoint anyway)
 
 
-def episode(planner: str, n: int, split: str, i: int, settings: tuple[int, float] | None = None):
-    """One episode of ``planner``; models are loaded once per worker (a plain dict cache)."""
+def episode(planner: str, n: int, split: str, i: int, settings: tuple[int, float] | None = None,
+            samples: int | None = None):
+    """One episode of ``planner``: the shipped models with their carried settings, unless
+    ``settings`` (k, classic weight) overrides them (the val sweeps); ``samples`` per step."""
     sc = roundabout(n, split, i)
+    samples = samples or SAMPLES[planner]
     if planner == "RRT*":
-        return sc, derrt.simulate(sc, samples_per_step=SAMPLES[planner], seed=i)
+        return sc, derrt.simulate(sc, samples_per_step=samples, seed=i)
     if planner == "RRT*-joint":
         from derrt.joint import joint_planner
 
-        return sc, derrt.simulate(sc, samples_per_step=SAMPLES[planner], seed=i, planner=joint_planner)
-    cache = episode.__dict__.setdefault("models", {})
-    if planner not in cache:
-        cache[planner] = derrt.models.pretrained(MODELS[planner])
-    k, weight = settings or SETTINGS[planner]
-    return sc, derrt.simulate(sc, cache[planner], samples_per_step=SAMPLES[planner], seed=i, k=k,
+        return sc, derrt.simulate(sc, samples_per_step=samples, seed=i, planner=joint_planner)
+    k, weight = settings or (None, None)
+    return sc, derrt.simulate(sc, shipped(MODELS[planner]), samples_per_step=samples, seed=i, k=k,
                               classic_weight=weight)
 
 
-def run_one(planner: str, n: int, split: str, i: int, settings=None) -> dict:
-    _, ep = episode(planner, n, split, i, settings)
+def carried(planner: str) -> str:
+    s = shipped(MODELS[planner]).steering_
+    return f"k = {s.k}, classic weight {s.classic_weight}"
+
+
+def run_one(planner: str, n: int, split: str, i: int, settings=None, samples: int | None = None) -> dict:
+    _, ep = episode(planner, n, split, i, settings, samples)
     return {"planner": planner, "agents": n, "instance": i, "outcome": ep.outcome, "steps": ep.steps,
             "length": round(ep.length, 3), "planning_time_s": round(ep.planning_time_s, 4),
-            "collided_with": ep.collided_with or ""}
-
-
-def wilson(k: int, n: int) -> tuple[float, float]:
-    z = 1.96
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return centre - half, centre + half
+            "collided_with": ep.collided_with or "", "samples": ep.samples,
+            "steer_time_s": round(ep.steer_time_s, 4)}
 
 
 def length_stat(rows: list[dict]) -> tuple[float, float, int]:
@@ -133,6 +135,58 @@ def length_figure(out: Path, rows: list[dict], planners: list[str]) -> None:
     fig.savefig(out, dpi=100)
 
 
+def equal_time(runs: int, n_jobs: int) -> int:
+    """Per agent count: the time split of each DeRRT* against RRT* at 100 samples per step,
+    and RRT* with the samples per step that take DeRRT*'s planning time."""
+    from joblib import Parallel, delayed
+
+    t0 = time.perf_counter()
+    jobs = [(p, n, i) for p in ("RRT*", *MODELS) for n in AGENTS for i in range(runs)]
+    rows = Parallel(n_jobs=n_jobs)(delayed(run_one)(p, n, "test", i) for p, n, i in jobs)
+
+    def of(p, n=None):
+        return [r for r in rows if r["planner"] == p and (n is None or r["agents"] == n)]
+
+    def per_step(rs):
+        return sum(r["planning_time_s"] for r in rs) / sum(r["steps"] for r in rs)
+
+    lines = [f"## Roundabout: time split and equal wall-clock time ({runs} test episodes per agent count)\n",
+             "Command: `python benchmarks/roundabout.py --equal-time`. DeRRT*: "
+             + ", ".join(f"{p} {carried(p)}" for p in MODELS) + ". One run; 2 worker processes.\n",
+             "| planner | µs / iteration | × RRT* | steer µs / iteration | steer / RRT*'s iteration |",
+             "|---|---:|---:|---:|---:|"]
+    rrt_it = 1e6 * sum(r["planning_time_s"] for r in of("RRT*")) / sum(r["samples"] for r in of("RRT*"))
+    for p in ("RRT*", *MODELS):
+        rs = of(p)
+        it = 1e6 * sum(r["planning_time_s"] for r in rs) / sum(r["samples"] for r in rs)
+        st = 1e6 * sum(r["steer_time_s"] for r in rs) / sum(r["samples"] for r in rs)
+        lines.append(f"| {p} | {it:.0f} | {it / rrt_it:.2f} | {st:.0f} | {st / rrt_it:.2f} |")
+    lines += ["\n| agents | planner | success | 95% CI | path length (n) | RRT* samples per step at its time |",
+              "|---:|---|---:|---:|---:|---:|"]
+    equal = {}
+    for p in MODELS:
+        samples = int(round(SAMPLES["RRT*"] * per_step(of(p)) / per_step(of("RRT*"))))
+        equal[p] = samples
+        rows += Parallel(n_jobs=n_jobs)(delayed(run_one)("RRT*", n, "test", i, None, samples)
+                                        for n in AGENTS for i in range(runs))
+        for r in rows[-len(AGENTS) * runs:]:
+            r["planner"] = f"RRT* @ {p}'s time"
+    for n in AGENTS:
+        for p in ("RRT*", *MODELS, *(f"RRT* @ {m}'s time" for m in MODELS)):
+            rs = of(p, n)
+            ok = sum(r["outcome"] == "success" for r in rs)
+            lo, hi = wilson(ok, len(rs))
+            m, se, n_ok = length_stat(rs)
+            samples = next((equal[q] for q in MODELS if q in p and p.startswith("RRT* @")), SAMPLES.get(p, 100))
+            lines.append(f"| {n} | {p} | {ok / len(rs):.2f} | {lo:.2f}–{hi:.2f} | "
+                         f"{m:.1f} ± {se:.1f} ({n_ok}) | {samples} |")
+    lines.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
+    text = "\n".join(lines) + "\n"
+    (RESULTS / "roundabout_equal_time.md").write_text(text)
+    print(text)
+    return 0
+
+
 def _disc(c, r, color):
     from matplotlib.patches import Circle
 
@@ -184,12 +238,7 @@ def ablation_one(what: str, n: int, split: str, i: int) -> bool:
                 return p
 
         sc = Blind(**{f.name: getattr(sc, f.name) for f in dataclasses.fields(sc)})
-    cache = ablation_one.__dict__.setdefault("models", {})
-    if "gru" not in cache:
-        cache["gru"] = derrt.models.pretrained("roundabout_gru")
-    model = cache["gru"]
-    k, weight = SETTINGS["DeRRT*/GRU"]
-    return derrt.simulate(sc, model, samples_per_step=100, seed=i, k=k, classic_weight=weight).success
+    return derrt.simulate(sc, shipped("roundabout_gru"), samples_per_step=100, seed=i).success
 
 
 def ablation(runs: int, jobs: int) -> int:
@@ -258,6 +307,8 @@ def main() -> int:
     ap.add_argument("--sweep", choices=("hmm", "gru"), default=None)
     ap.add_argument("--ablation", action="store_true", help="the GRU blind to the agents; the teacher")
     ap.add_argument("--paired", action="store_true", help="DeRRT* against RRT* per episode, from the CSV")
+    ap.add_argument("--equal-time", action="store_true",
+                    help="time split and RRT* at DeRRT*'s planning time (--runs per agent count, default 30)")
     ap.add_argument("--jobs", type=int, default=-1)
     args = ap.parse_args()
     from joblib import Parallel, delayed
@@ -269,6 +320,8 @@ def main() -> int:
         return ablation(40, args.jobs)
     if args.paired:
         return paired()
+    if args.equal_time:
+        return equal_time(args.runs if args.runs != 100 else 30, args.jobs)
     t0 = time.perf_counter()
     planners = [p for p in args.planners.split(",") if p]
     unknown = sorted(set(planners) - set(PLANNERS))
@@ -287,7 +340,7 @@ def main() -> int:
         w.writeheader()
         w.writerows(rows)
     cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "")
-    settings = ", ".join(f"{p} k = {k}, classic weight {w}" for p, (k, w) in SETTINGS.items())
+    settings = ", ".join(f"{p} {carried(p)}" for p in MODELS)
     md = [f"## Table II: roundabout, {runs} test episodes per agent count"
           + (f" ({joint_runs} for RRT*-joint)" if joint_runs != runs and "RRT*-joint" in planners else "") + "\n",
           f"Command: `{cmd}`. Samples per replanning step: "

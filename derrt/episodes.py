@@ -34,6 +34,8 @@ class Episode:
     steps: int                  # time steps taken
     planning_time_s: float      # wall-clock time spent planning, all steps
     collided_with: str | None = None   # "obstacle" or "agent i"
+    samples: int = 0            # planner iterations, all steps (a custom planner's are not counted)
+    steer_time_s: float = 0.0   # of planning_time_s, spent in DeRRT*'s steer
 
     @property
     def success(self) -> bool:
@@ -157,7 +159,8 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     reach = p.robot_radius + scenario.agent_radius
     x = p.start.copy()
     path = [x.copy()]
-    spent = 0.0
+    spent = steered = 0.0
+    samples = 0
     for t in range(scenario.time_limit):
         agents = scenario.tracks[t]
         t0 = time.perf_counter()
@@ -166,18 +169,21 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
         else:
             result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
                           step_size=step, seed=seed * 100_003 + t)
+            samples += result.stats.samples
+            steered += result.stats.steer_time_s
             invalid = result.status in (Status.INVALID_START, Status.INVALID_GOAL)
             plan_path = np.empty((0, 2)) if invalid else result.path
         spent += time.perf_counter() - t0
         # nowhere to go in this snapshot (its start or goal is blocked): wait
         x_next = x.copy() if len(plan_path) < 2 else advance_along(plan_path, scenario.robot_speed)
         if not static.motion_valid(x, x_next):
-            return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle")
+            return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle", samples, steered)
         hit = swept_contact(x, x_next, agents, scenario.tracks[t + 1], reach)
         if hit.any():
-            return Episode("collision", np.array(path + [x_next]), t + 1, spent, f"agent {int(hit.argmax())}")
+            return Episode("collision", np.array(path + [x_next]), t + 1, spent, f"agent {int(hit.argmax())}",
+                           samples, steered)
         x = x_next
         path.append(x.copy())
         if p.in_goal(x[None])[0]:
-            return Episode("success", np.array(path), t + 1, spent)
-    return Episode("timeout", np.array(path), scenario.time_limit, spent)
+            return Episode("success", np.array(path), t + 1, spent, None, samples, steered)
+    return Episode("timeout", np.array(path), scenario.time_limit, spent, None, samples, steered)

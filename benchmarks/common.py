@@ -1,0 +1,67 @@
+"""What the benchmark scripts share: statistics, the shipped-model cache, the time split.
+
+Every DeRRT* result is reported beside RRT*'s time per iteration and per valid move,
+and with the learned steer's own time (``Stats.steer_time_s``) split out, measured in
+the same run (docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+import numpy as np
+
+from derrt.models import pretrained
+
+_models: dict = {}
+
+
+def shipped(name: str):
+    """The shipped model ``name``, loaded once per process."""
+    if name not in _models:
+        _models[name] = pretrained(name)
+    return _models[name]
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """The 95% Wilson interval of k successes in n trials."""
+    z = 1.96
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half
+
+
+def summary(x: np.ndarray, batches: int = 5) -> str:
+    """Mean in %, ± the standard deviation over ``batches`` equal batches, and a 95% Wilson interval."""
+    n, p = len(x), float(np.mean(x))
+    sd = float(np.std([b.mean() for b in np.array_split(x, batches)], ddof=1)) \
+        if n >= 2 * batches else float("nan")
+    lo, hi = wilson(int(round(p * n)), n)
+    return f"{100 * p:.2f}% (±{100 * sd:.2f}; 95% CI {100 * lo:.1f}–{100 * hi:.1f})"
+
+
+def time_row(stats) -> dict:
+    """The timing fields of one run's :class:`derrt.Stats` for a CSV row."""
+    return {"us_per_iteration": round(stats.time_s / stats.samples * 1e6, 2),
+            "steer_us_per_iteration": round(stats.steer_time_s / stats.samples * 1e6, 2),
+            "us_per_valid_move": round(stats.time_s / stats.valid_moves * 1e6, 2) if stats.valid_moves else ""}
+
+
+def time_split(rows_by_planner: dict[str, list[dict]], baseline: str = "RRT*") -> list[str]:
+    """A markdown table: per planner, the median µs per iteration, per valid move and in the
+    steer, each against the baseline's time per iteration (all from the same run)."""
+    med = {p: {f: statistics.median(float(r[f]) for r in rs if r[f] != "")
+               for f in ("us_per_iteration", "us_per_valid_move", "steer_us_per_iteration")}
+           for p, rs in rows_by_planner.items()}
+    base = med[baseline]
+    lines = ["| planner | µs / iteration | × RRT* | µs / valid move | × RRT* | steer µs / iteration | "
+             "steer / RRT*'s iteration |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for p, m in med.items():
+        it, valid = m["us_per_iteration"], m["us_per_valid_move"]
+        lines.append(f"| {p} | {it:.0f} | {it / base['us_per_iteration']:.2f} | "
+                     f"{valid:.0f} | {valid / base['us_per_valid_move']:.2f} | "
+                     f"{m['steer_us_per_iteration']:.0f} | "
+                     f"{m['steer_us_per_iteration'] / base['us_per_iteration']:.2f} |")
+    return lines
