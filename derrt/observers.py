@@ -96,39 +96,54 @@ class Landmarks:
         self._normals = np.stack([-ab[:, 1], ab[:, 0]], axis=1)                    # (4, 2)
         self._offsets = (ab[:, 1] * ring[:, 0] - ab[:, 0] * ring[:, 1])[:, None]    # (4, 1)
         self._diagonal = problem.world.diagonal
+        self._entrance_local = self._entrance @ self._frame
+        self._entrance_list, self._across_list = self._entrance.tolist(), self._frame[:, 1].tolist()
+        self._frames_step = None
         self._problem = problem
 
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
                 step_size: float) -> np.ndarray:
         if problem is not self._problem:
             self._prepare(problem)
-        p = np.atleast_2d(np.asarray(points, dtype=float))
+        p = _points(points)
         out = np.empty((len(p), len(self.feature_names)))
-        local = (p - self._entrance) @ self._frame                        # (m, 2): along, across
+        local = p @ self._frame - self._entrance_local                    # (m, 2): along, across
         out[:, :2] = self.steps(problem, x_from, p, step_size)
-        out[:, 2] = np.sqrt(local[:, 0] ** 2 + local[:, 1] ** 2) / self._diagonal
-        edge = self._normals @ p.T + self._offsets                        # (4, m)
-        out[:, 3] = (edge.min(axis=0) >= 0) | (edge.max(axis=0) <= 0)
-        out[:, 4] = local[:, 0] / self._diagonal
-        out[:, 5] = np.abs(local[:, 1]) / self._diagonal
+        along, across = local[:, 0], np.abs(local[:, 1])
+        inv = 1.0 / self._diagonal
+        out[:, 2] = np.hypot(along, across) * inv
+        edge = p @ self._normals.T + self._offsets.T                      # (m, 4), C-ordered
+        # inside: all four side tests agree; a row of 4 bools read as one uint32 is
+        # ALL_TRUE exactly when all are true (cheaper than a reduction over 4 columns)
+        out[:, 3] = ((edge >= 0).view(np.uint32)[:, 0] == _ALL_TRUE) \
+            | ((edge <= 0).view(np.uint32)[:, 0] == _ALL_TRUE)
+        out[:, 4] = along * inv
+        out[:, 5] = across * inv
         if self.offsets:
             # toward the axis from p's side: the side the next step's features use
+            toward = across / step_size
             for j, target_along in ((6, 0.0), (8, self._length)):
-                d = np.column_stack([target_along - local[:, 0], np.abs(local[:, 1])]) / step_size
-                out[:, j:j + 2] = d / np.maximum(1.0, np.linalg.norm(d, axis=1))[:, None]
+                ahead = (target_along - along) / step_size
+                shrink = 1.0 / np.maximum(1.0, np.hypot(ahead, toward))  # squashed to the unit disc
+                out[:, j] = ahead * shrink
+                out[:, j + 1] = toward * shrink
         return out
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         if problem is not self._problem:
             self._prepare(problem)
         x = np.asarray(x_from, dtype=float)
-        step = (np.atleast_2d(np.asarray(points, dtype=float)) - x) @ self._frame / step_size
-        # the across component is measured toward the axis from x's side
         if x.ndim == 1:
-            if (x - self._entrance) @ self._frame[:, 1] >= 0:
-                step[:, 1] = -step[:, 1]
-        else:
-            step[:, 1] *= np.where((x - self._entrance) @ self._frame[:, 1] < 0, 1.0, -1.0)
+            # the across component is measured toward the axis from x's side: one of two
+            # frames, each over the steering range
+            if step_size != self._frames_step:
+                self._frames_step = step_size
+                self._frames = (self._frame / step_size, self._frame * (np.array([1.0, -1.0]) / step_size))
+            e, a = self._entrance_list, self._across_list
+            side = (float(x[0]) - e[0]) * a[0] + (float(x[1]) - e[1]) * a[1]
+            return (_points(points) - x) @ self._frames[side >= 0]
+        step = (_points(points) - x) @ self._frame / step_size
+        step[:, 1] *= np.where((x - self._entrance) @ self._frame[:, 1] < 0, 1.0, -1.0)
         return step
 
     def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
@@ -306,6 +321,16 @@ class Agents:
 
     def config(self) -> dict:
         return {"reach": self.reach}
+
+
+_ALL_TRUE = np.ones(4, dtype=bool).view(np.uint32)[0]
+
+
+def _points(points) -> np.ndarray:
+    """``points`` as an (m, d) float array (no copy when it is one already)."""
+    if isinstance(points, np.ndarray) and points.ndim == 2 and points.dtype == np.float64:
+        return points
+    return np.atleast_2d(np.asarray(points, dtype=float))
 
 
 def refuse_agents(observer: Observer, kind: str, instead: str) -> None:

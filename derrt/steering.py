@@ -156,12 +156,18 @@ class ModelSteer(Steer):
         self._drawn = self.DRAW_CHUNK   # draws used of the current chunk
         self._next_states = None        # the last scoring's next states (None: not scored)
         # models that split a step's observation into the step and what its end point
-        # gives (advance_chain/point_codes) have the latter cached per node
+        # gives (advance_chain/point_codes) have the latter cached per node, computed in
+        # batches of all the nodes added since the last batch
         self._chains = callable(getattr(self.model, "advance_chain", None))
         if self._chains:
-            self.codes = np.empty((len(tree.costs), self.model.point_codes(problem, root_point(problem), step_size)
-                                   .shape[1]))
-            self.has_code = np.zeros(len(tree.costs), dtype=bool)
+            root_code = self.model.point_codes(problem, problem.start[None], step_size)
+            self.codes = np.empty((len(tree.costs), root_code.shape[1]))
+            self.codes[0] = root_code[0]
+            # cheap codes are computed for all new nodes at once, costly ones node by node
+            self._batch_codes = bool(getattr(self.model, "cheap_point_codes", True))
+            self._coded = 1   # batched: nodes 0 .. _coded - 1 have their point codes
+            self.has_code = np.zeros(len(tree.costs), dtype=bool)   # node by node
+            self.has_code[0] = True
         self.time_s += time.perf_counter() - t0
 
     def _draw_chunk(self) -> None:
@@ -318,10 +324,17 @@ class ModelSteer(Steer):
         parents = tree.parents[order]
         starts, ends = tree.nodes[parents], tree.nodes[order]
         if self._chains:
-            missing = order[~self.has_code[order]]
-            if missing.size:
-                self.codes[missing] = model.point_codes(self.problem, tree.nodes[missing], self.step_size)
-                self.has_code[missing] = True
+            if self._batch_codes:
+                if order.max() >= self._coded:
+                    # every node added since the last time, in one call (nodes only get added)
+                    new = slice(self._coded, tree.n)
+                    self.codes[new] = model.point_codes(self.problem, tree.nodes[new], self.step_size)
+                    self._coded = tree.n
+            else:   # costly codes (a CNN): only the nodes that need one
+                missing = order[~self.has_code[order]]
+                if missing.size:
+                    self.codes[missing] = model.point_codes(self.problem, tree.nodes[missing], self.step_size)
+                    self.has_code[missing] = True
             steps = model.observer.steps(self.problem, starts, ends, self.step_size)
             self.states[order] = model.advance_chain(self.states[parents[0]], steps, self.codes[order])
         else:
@@ -337,11 +350,6 @@ class ModelSteer(Steer):
 def _draw(cumulative: np.ndarray, u: float) -> int:
     """The first index whose cumulative weight exceeds ``u`` x the total: never a zero-weight one."""
     return min(int(cumulative.searchsorted(u * cumulative[-1], side="right")), len(cumulative) - 1)
-
-
-def root_point(problem) -> np.ndarray:
-    """The start as a (1, d) array of points."""
-    return problem.start[None]
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:

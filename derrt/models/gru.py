@@ -195,7 +195,10 @@ class GRUSteering:
 
     def score(self, state, x_from, candidates, mu, features):
         """Log-density of each candidate's step under the node's Gaussian; next states on demand."""
-        return gaussian_log_density(state[-HEAD:], features[:, :2]), None
+        m0, m1, a, b = state[-HEAD:].tolist()
+        d = features[:, :2] - (m0, m1)
+        d *= (math.exp(-a), math.exp(-b))
+        return (-_LOG_2PI - a - b) - 0.5 * np.einsum("ij,ij->i", d, d), None
 
     # -- the fast path ModelSteer takes for state upkeep (same numbers as advance) ------------
     def point_codes(self, problem, points: np.ndarray, step_size: float) -> np.ndarray:
@@ -205,6 +208,12 @@ class GRUSteering:
         self._net()
         obs = self.observer.observe(problem, points, points, step_size)          # zero steps
         return self._step.point_codes(obs[:, 2:])
+
+    @property
+    def cheap_point_codes(self) -> bool:
+        """Whether :meth:`point_codes` costs little per point (no CNN): then the planner
+        computes them for many nodes in one call, else only for the nodes that need them."""
+        return not isinstance(self.observer, LocalPatch)
 
     def advance_chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
         """The states after each step of a chain (L, state_size) from ``state``, given the
@@ -372,10 +381,16 @@ class NumpyStep:
         self.gru = [(w[f"gru.weight_ih_l{i}"].T, w[f"gru.bias_ih_l{i}"], w[f"gru.weight_hh_l{i}"].T,
                      w[f"gru.bias_hh_l{i}"]) for i in range(self.layers)]
         self.head = (w["head.weight"].T, w["head.bias"])
-        # the r and z gate columns halved, for sigmoid(x) = (1 + tanh(x / 2)) / 2 in chain()
-        half = np.ones(3 * self.hidden)
-        half[:2 * self.hidden] = 0.5
-        self._fused = [(w_ih * half, b_ih * half, w_hh * half, b_hh * half) for w_ih, b_ih, w_hh, b_hh in self.gru]
+        # for chain(): the r and z columns halved (sigmoid(x) = (1 + tanh(x / 2)) / 2) with the
+        # recurrent r z biases folded into the input's, and the recurrent n columns halved
+        n_h = self.hidden
+        self._fused = []
+        for w_ih, b_ih, w_hh, b_hh in self.gru:
+            half = np.full(3 * n_h, 0.5)
+            half[2 * n_h:] = 1.0
+            b_in = b_ih * half
+            b_in[:2 * n_h] += 0.5 * b_hh[:2 * n_h]
+            self._fused.append((w_ih * half, b_in, w_hh * 0.5, 0.5 * b_hh[2 * n_h:]))
         self._codes: dict[bytes, np.ndarray] = {}
 
     def patch_code(self, cells: np.ndarray) -> np.ndarray:
@@ -402,18 +417,43 @@ class NumpyStep:
         return (((r + ky) * w + (q + kx)) * c + ch).reshape((h - 2) * (w - 2), 9 * c)
 
     def _conv_relu_pool(self, x: np.ndarray, shape: tuple[int, int, int], layer: int) -> np.ndarray:
-        """A flattened (H, W, C) input -> 3x3 valid conv, ReLU, 2x2 max pool -> ((H-2)//2, (W-2)//2, C')."""
+        """Flattened (H, W, C) inputs (..., H*W*C) -> 3x3 valid conv, ReLU, 2x2 max pool ->
+        (..., (H-2)//2, (W-2)//2, C')."""
         weight, bias = (self.conv1, self.conv2)[layer]
         h, w, _ = shape
-        y = np.maximum(x[self._cols[layer]] @ weight + bias, 0.0).reshape(h - 2, w - 2, -1)
+        lead = x.shape[:-1]
+        y = np.maximum(x[..., self._cols[layer]] @ weight + bias, 0.0).reshape(*lead, h - 2, w - 2, -1)
         h2, w2 = (h - 2) // 2, (w - 2) // 2
-        return y[:2 * h2, :2 * w2].reshape(h2, 2, w2, 2, -1).max(axis=(1, 3))
+        return y[..., :2 * h2, :2 * w2, :].reshape(*lead, h2, 2, w2, 2, -1).max(axis=(-4, -2))
+
+    def patch_codes(self, cells: np.ndarray) -> np.ndarray:
+        """The CNN's codes of many flattened patches (m, size*size) at once; 0/1 patches
+        share :meth:`patch_code`'s cache, and the ones not in it go through the CNN together."""
+        binary = cells != 0
+        if not np.array_equal(binary, cells):
+            return self._cnn(cells.astype(np.float32))
+        keys = [k.tobytes() for k in np.packbits(binary, axis=-1)]
+        codes = [self._codes.get(k) for k in keys]
+        missing = [i for i, c in enumerate(codes) if c is None]
+        if missing:
+            if len(self._codes) + len(missing) > self.CODE_CACHE:
+                self._codes.clear()
+            for i, code in zip(missing, self._cnn(cells[missing].astype(np.float32))):
+                self._codes[keys[i]] = codes[i] = code
+        return np.stack(codes)
+
+    def _cnn(self, cells: np.ndarray) -> np.ndarray:
+        """(m, size*size) float32 patches -> (m, E) codes, the CNN batched over the patches."""
+        n = self.patch
+        x = self._conv_relu_pool(cells, (n, n, 1), 0)                           # (m, h, w, 32)
+        x = self._conv_relu_pool(x.reshape(len(x), -1), x.shape[1:], 1)         # (m, 3, 3, 64)
+        return np.tanh(x.transpose(0, 3, 1, 2).reshape(len(x), -1) @ self.fc[0] + self.fc[1])
 
     def point_codes(self, point_obs: np.ndarray) -> np.ndarray:
         """Observations without their step (m, F - 2) -> the embedding's input from them plus
         its bias (m, E): a step's embedding is then ``tanh(step @ W_step + code)``."""
         if self.patch:
-            point_obs = np.stack([self.patch_code(cells) for cells in point_obs])
+            point_obs = self.patch_codes(point_obs)
         return point_obs @ self.embed[0][2:] + self.embed[1]
 
     def chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
@@ -421,25 +461,31 @@ class NumpyStep:
         steps (L, P, 2), codes (L, P, E) -> the state after each step (L, P, layers*H + HEAD).
 
         Layer by layer: a layer's input gates for the whole chain are one matrix
-        product, and only its recurrent product runs step by step. The gates use
-        sigmoid(x) = (1 + tanh(x / 2)) / 2 on weights pre-scaled by 1/2 (``_fused``).
+        product, and only its recurrent product runs step by step, in few NumPy calls:
+        with t = tanh(x / 2) the gates are r = (1 + t_r) / 2 and z = (1 + t_z) / 2, so on
+        the pre-halved weights of ``_fused`` (the r and z columns, and the recurrent
+        n columns) ``r * gh_n = gh_n' (1 + t_r)`` and ``h' = n + (1/2 + t_z / 2)(h - n)``.
         """
         n_steps, rows = steps.shape[0], steps.shape[1]
         n_h = self.hidden
         x = np.tanh(steps @ self.embed[0][:2] + codes)                         # (L, P, E)
         out = np.empty((n_steps, rows, self.layers * n_h + HEAD))
         for i, (w_ih, b_ih, w_hh, b_hh) in enumerate(self._fused):
-            gi = x @ w_ih + b_ih                                               # (L, P, 3H)
+            gi = x @ w_ih + b_ih                                               # (L, P, 3H), r z biases folded
             h = state[:, i * n_h:(i + 1) * n_h]
             hs = out[:, :, i * n_h:(i + 1) * n_h]
-            for t in range(n_steps):
-                gh = h @ w_hh + b_hh
-                g = gi[t]
-                rz = np.tanh(g[:, :2 * n_h] + gh[:, :2 * n_h])                  # 2 sigmoid(.) - 1
-                n = np.tanh(g[:, 2 * n_h:] + (0.5 + 0.5 * rz[:, :n_h]) * gh[:, 2 * n_h:])
-                z = 0.5 + 0.5 * rz[:, n_h:]
-                h = n + z * (h - n)
-                hs[t] = h
+            if rows == 1:   # one row: 1-D arrays and in-place updates, fewer and cheaper calls
+                _recur_row(gi[:, 0], h[0], w_hh, b_hh, hs[:, 0], n_h)
+            else:
+                for t in range(n_steps):
+                    g = gi[t]
+                    gh = h @ w_hh                                               # (P, 3H)
+                    gh_n = gh[:, 2 * n_h:] + b_hh                               # halved
+                    tz = np.tanh(g[:, :2 * n_h] + gh[:, :2 * n_h])
+                    n = np.tanh(g[:, 2 * n_h:] + gh_n + tz[:, :n_h] * gh_n)
+                    d = h - n
+                    h = n + 0.5 * d + 0.5 * tz[:, n_h:] * d
+                    hs[t] = h
             x = hs
         g = x @ self.head[0] + self.head[1]
         lo, hi = LOG_SD_RANGE
@@ -470,6 +516,34 @@ class NumpyStep:
         out[..., -HEAD:-2] = g[..., :2]
         out[..., -2:] = lo + (hi - lo) / (1.0 + np.exp(-g[..., 2:]))
         return out
+
+
+def _recur_row(gi: np.ndarray, h: np.ndarray, w_hh: np.ndarray, b_hh: np.ndarray, out: np.ndarray,
+               n_h: int) -> None:
+    """The recurrence of :meth:`NumpyStep.chain` for one row: input gates ``gi`` (L, 3H),
+    hidden ``h`` (H,) -> ``out`` (L, H), the same arithmetic in place."""
+    gh = np.empty(3 * n_h)
+    d = np.empty(n_h)
+    for t in range(len(gi)):
+        g = gi[t]
+        np.dot(h, w_hh, out=gh)
+        gh_n = gh[2 * n_h:]
+        gh_n += b_hh
+        tz = gh[:2 * n_h]
+        tz += g[:2 * n_h]
+        np.tanh(tz, out=tz)
+        n = out[t]
+        np.multiply(tz[:n_h], gh_n, out=n)
+        n += gh_n
+        n += g[2 * n_h:]
+        np.tanh(n, out=n)
+        np.subtract(h, n, out=d)
+        z = tz[n_h:]
+        z += 1.0
+        z *= d
+        z *= 0.5
+        n += z
+        h = n
 
 
 def square_symmetries(size: int) -> list[tuple[np.ndarray, np.ndarray]]:

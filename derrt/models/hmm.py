@@ -30,6 +30,28 @@ from . import hmm_math
 from .base import NotFittedError, default_steering
 
 
+def _next_state(post: np.ndarray, total: np.ndarray, transition: np.ndarray) -> np.ndarray:
+    """log of (posterior @ A), the predictive distribution; a state the chain can no
+    longer enter gets log(1e-300) ~ -690 rather than -inf."""
+    return np.log(np.maximum((post / total) @ transition, 1e-300))
+
+
+class _NextStates:
+    """The next states of scored candidates, each computed when it is asked for."""
+
+    def __init__(self, post: np.ndarray, total: np.ndarray, transition: np.ndarray) -> None:
+        self.post, self.total, self.transition = post, total, transition
+
+    def __len__(self) -> int:
+        return len(self.post)
+
+    def __getitem__(self, i):
+        return _next_state(self.post[i], self.total[i], self.transition)
+
+    def __array__(self, dtype=None, copy=None):
+        return np.asarray(_next_state(self.post, self.total, self.transition), dtype=dtype)
+
+
 class HMMSteering:
     """A Gaussian HMM that scores candidate steps (scikit-learn estimator contract)."""
 
@@ -63,9 +85,9 @@ class HMMSteering:
         post = np.exp(joint - m)                                     # unnormalised posterior
         total = post.sum(axis=-1, keepdims=True)
         log_p = (np.log(total) + m)[..., 0]                          # (k, [pairs])
-        # next state: log of (posterior @ A), the predictive distribution; a state the
-        # chain can no longer enter gets log(1e-300) ~ -690 rather than -inf
-        return log_p, np.log(np.maximum((post / total) @ self._transition, 1e-300))
+        if state.ndim == 1:   # the planner keeps one candidate's next state: compute it alone
+            return log_p, _NextStates(post, total, self._transition)
+        return log_p, _next_state(post, total, self._transition)
 
     def advance(self, state, x_from, x_to, features):
         return self.score(state, x_from, x_to[None], None, features[None])[1][0]
