@@ -8,7 +8,7 @@ bounded step along the plan (``derrt.simulate``):
   per-agent models ``roundabout_hmm`` / ``roundabout_gru``, which watch the agents'
   positions and velocities (:mod:`derrt.models.multiagent`);
 - **RRT*-joint** (5,000 samples): RRT* in the joint space of the robot and all agents
-  (:mod:`derrt.joint`).
+  (:mod:`derrt.agents.joint`).
 
 Protocol: test instances ``roundabout(n, "test", i)`` for n in 2, 4, 6, 8 and i in
 0..runs-1, episode seed i; the same instances and agent tracks for every planner.
@@ -63,7 +63,7 @@ def episode(planner: str, n: int, split: str, i: int, settings: tuple[int, float
     if planner == "RRT*":
         return sc, derrt.simulate(sc, samples_per_step=samples, seed=i)
     if planner == "RRT*-joint":
-        from derrt.joint import joint_planner
+        from derrt.agents import joint_planner
 
         return sc, derrt.simulate(sc, samples_per_step=samples, seed=i, planner=joint_planner)
     k, weight = settings or (None, None)
@@ -222,8 +222,8 @@ def ablation_one(what: str, n: int, split: str, i: int) -> bool:
     """One episode of the ablation: the GRU seeing / not seeing the agents, or the teacher."""
     import dataclasses
 
+    from derrt.agents import ForesightPlanner
     from derrt.envs.roundabout import Roundabout
-    from derrt.episodes import ForesightPlanner
 
     sc = roundabout(n, split, i)
     if what == "teacher":

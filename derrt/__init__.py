@@ -12,8 +12,8 @@ Quick start::
 """
 
 from . import collision, envs
+from .agents import Episode, simulate
 from .envs import Scenario
-from .episodes import Episode, simulate
 from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
@@ -35,6 +35,7 @@ def __getattr__(name: str):
 
 __all__ = [
     "Checkpoint",
+    "agents",
     "DerrtError",
     "Episode",
     "InvalidInputError",

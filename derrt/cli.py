@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .envs import DEMOS, ENVS, demo
+from .envs import DEMOS, ENVS, Roundabout, demo
 from .exceptions import DerrtError, InvalidInputError
 from .problem import Problem
 from .rrtstar import plan
@@ -83,6 +83,8 @@ def _world(spec: str) -> tuple[Problem, float | None]:
         if not seed.isdigit():
             raise InvalidInputError(f"a generated instance is ENV:SPLIT:SEED (e.g. {env}:test:3), got {spec!r}")
         scenario = ENVS[env](split, int(seed))
+        if isinstance(scenario, Roundabout):   # the agents where they are at t = 0, as discs
+            return scenario.snapshot(0), scenario.step_size
         return scenario.problem, scenario.step_size
     data = load_world_file(spec)
     return Problem.from_dict(data), data.get("step_size")

@@ -380,3 +380,27 @@ def _prism(c: np.ndarray, h: float, fcl):
         j = (i + 1) % n
         faces += [4, i, j, n + j, n + i]
     return fcl.Convex(verts, 2 + n, np.asarray(faces, dtype=np.int64))
+
+
+# -- moving discs: the closest approach of two linear motions ----------------------------
+def swept_contact(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray, distance: float) -> np.ndarray:
+    """Whether a point moving p0 -> p1 and points moving q0[i] -> q1[i], over the same
+    time interval and at constant velocities, come closer than ``distance``. Returns (n,) bools.
+    """
+    return gap_closes(np.asarray(p0, float) - np.atleast_2d(q0),
+                      np.asarray(p1, float) - np.atleast_2d(q1), distance)
+
+
+def gap_closes(d0: np.ndarray, d1: np.ndarray, distance) -> np.ndarray:
+    """Whether a gap vector moving linearly from d0 to d1 ((..., 2)) gets shorter than ``distance``.
+
+    The gap is d(s) = d0 + s (d1 - d0), s in [0, 1]; its minimum is at the clipped
+    stationary point of |d(s)|^2. Broadcasts over the leading axes.
+    """
+    dv = d1 - d0
+    q = np.einsum("...k,...k->...", dv, dv)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(q > 0, -np.einsum("...k,...k->...", d0, dv) / q, 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    gap = d0 + s[..., None] * dv
+    return np.einsum("...k,...k->...", gap, gap) < distance * distance

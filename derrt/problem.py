@@ -50,7 +50,7 @@ class Problem:
         self.agents = None if agents is None else _check_agents(agents)
 
     #: How many leading coordinates the goal region constrains (None: all of them); a
-    #: joint-space problem (:class:`derrt.joint.JointProblem`) constrains the robot's only.
+    #: joint-space problem (:class:`derrt.agents.JointProblem`) constrains the robot's only.
     goal_coordinates: int | None = None
 
     @property

@@ -114,7 +114,7 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     (``result.stats.checkpoints``), so one run gives a whole cost-against-samples
     curve (a run stopped by ``time_limit`` records only the checkpoints it reached).
     ``checker`` replaces the collision checker outright (e.g.
-    :class:`derrt.joint.JointChecker` in a joint space). Deterministic for a given ``seed``.
+    :class:`derrt.agents.JointChecker` in a joint space). Deterministic for a given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")

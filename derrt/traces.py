@@ -133,6 +133,9 @@ def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000
     """Plan instances ``seed, seed + 1, ...`` of ``env`` until ``n`` are solved; keep their paths."""
     if env not in ENVS:
         raise InvalidInputError(f"unknown environment {env!r}; valid environments are {sorted(ENVS)!r}")
+    if env == "roundabout":
+        raise InvalidInputError("the roundabout's agents move: its traces come from whole episodes, "
+                                "derrt.traces.collect_episode_traces(n_maps, agents=...)")
     _validate.integer("n", n, minimum=1)
     _validate.integer("samples", samples, minimum=1)
     _validate.integer("seed", seed, minimum=0)
@@ -163,8 +166,8 @@ def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000
 def _episode_traces(n_agents: int, split: str, seed: int, samples_per_step: int, every: int,
                     horizon: int, foresight: int) -> list[tuple[int, np.ndarray]]:
     """(t0, trace) pairs cut from one teacher episode of the roundabout, if it succeeded."""
+    from .agents import ForesightPlanner, simulate
     from .envs.roundabout import roundabout
-    from .episodes import ForesightPlanner, simulate
 
     scenario = roundabout(n_agents, split, seed)
     teacher = ForesightPlanner(foresight) if foresight else None
@@ -189,7 +192,7 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
     Runs :func:`derrt.simulate` on the roundabout's ``split`` instances ``seed, seed + 1,
     ...`` -- instance i with ``agents[i % len(agents)]`` agents -- until ``n_maps``
     episodes succeed. The teacher replans with RRT* (``samples_per_step``) among the
-    agents' next ``foresight`` steps (:class:`derrt.episodes.ForesightPlanner`;
+    agents' next ``foresight`` steps (:class:`derrt.agents.ForesightPlanner`;
     ``foresight=0``: the plain snapshot, like the RRT* baseline). From each
     it cuts a trace every ``every`` time steps: the path the robot actually drove from
     there, resampled to the planner's step and cut to ``horizon`` steps, paired with

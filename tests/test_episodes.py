@@ -8,8 +8,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import derrt
+from derrt.agents import advance_along
+from derrt.collision import swept_contact
 from derrt.envs import roundabout
-from derrt.episodes import advance_along, swept_contact
 
 
 def test_a_crossing_between_time_steps_is_a_contact_though_the_end_points_are_clear():

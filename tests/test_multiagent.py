@@ -7,8 +7,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import derrt
+from derrt.agents import JointChecker, joint_planner, joint_problem
 from derrt.envs import roundabout
-from derrt.joint import JointChecker, joint_planner, joint_problem
 from derrt.models.hmm import HMMSteering
 from derrt.models.multiagent import AgentsGRUSteering, AgentsHMMSteering
 from derrt.observers import Agents
@@ -283,7 +283,7 @@ def test_simulate_takes_a_model_or_a_planner_not_both(gru):
 def test_the_foresight_teacher_keeps_out_of_where_the_agents_are_about_to_be():
     from shapely.geometry import LineString, Point
 
-    from derrt.episodes import ForesightPlanner
+    from derrt.agents import ForesightPlanner
 
     sc = roundabout(4, "test", 2)
     path = ForesightPlanner(6)(sc, 0, sc.problem.start, 300, 0)

@@ -10,7 +10,15 @@ from .narrow_passage import narrow_passage
 from .roundabout import Roundabout, roundabout
 from .scenario import Scenario
 
-#: Instance generators ``(split, seed) -> Scenario`` by name.
-ENVS = {"narrow_passage": narrow_passage, "bug_trap": bug_trap}
 
-__all__ = ["DEMOS", "ENVS", "Roundabout", "Scenario", "bug_trap", "demo", "narrow_passage", "roundabout"]
+def roundabout_instance(split: str, seed: int, n_agents: int = 4) -> Roundabout:
+    """The roundabout in the registry's ``(split, seed)`` form (4 agents unless given)."""
+    return roundabout(n_agents, split, seed)
+
+
+#: Instance generators ``(split, seed) -> Scenario`` by name (the roundabout's scenario
+#: is a :class:`Roundabout`: its agents move, see :func:`derrt.agents.simulate`).
+ENVS = {"narrow_passage": narrow_passage, "bug_trap": bug_trap, "roundabout": roundabout_instance}
+
+__all__ = ["DEMOS", "ENVS", "Roundabout", "Scenario", "bug_trap", "demo", "narrow_passage", "roundabout",
+           "roundabout_instance"]

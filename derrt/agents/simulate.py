@@ -1,0 +1,133 @@
+"""Planning among moving agents: replan every time step, move one bounded step (issue #5).
+
+``simulate(scenario)`` runs one episode of a :class:`derrt.envs.roundabout.Roundabout`.
+At every time step the robot plans from where it is with ``samples_per_step``
+samples, seeing the other agents as a *static snapshot* (discs at their current
+positions, as the plain RRT* baseline of the paper does), and moves at most
+``scenario.robot_speed`` along the plan. Between two time steps the robot and every
+agent move on straight segments; a collision is any overlap at any instant of that
+motion (:func:`derrt.collision.swept_contact`), not only at the end points, and touching the static
+obstacle is checked by the collision checker on the robot's motion.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate
+from ..collision import make_checker, swept_contact
+from ..exceptions import InvalidInputError, InvalidTypeError
+from ..problem import Status
+from ..rrtstar import plan
+from ..steering import ModelSteer
+
+
+@dataclass(frozen=True)
+class Episode:
+    """How one episode ended (``outcome``: "success", "collision" or "timeout")."""
+
+    outcome: str
+    path: np.ndarray            # (steps + 1, 2): the robot's position at every time step
+    steps: int                  # time steps taken
+    planning_time_s: float      # wall-clock time spent planning, all steps
+    collided_with: str | None = None   # "obstacle" or "agent i"
+    samples: int = 0            # planner iterations, all steps (a custom planner's are not counted)
+    steer_time_s: float = 0.0   # of planning_time_s, spent in DeRRT*'s steer
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "success"
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.path, axis=0), axis=1).sum())
+
+
+def advance_along(path: np.ndarray, distance: float) -> np.ndarray:
+    """The point ``distance`` along the polyline ``path`` from its start (its end if shorter)."""
+    for a, b in zip(path[:-1], path[1:]):
+        seg = float(np.linalg.norm(b - a))
+        if seg >= distance:
+            return a + (b - a) * (distance / seg) if seg > 0 else a.copy()
+        distance -= seg
+    return path[-1].copy()
+
+
+def _checked_plan(path, x: np.ndarray, t: int) -> np.ndarray:
+    """A planner's output: an (m, 2) path from x (or empty, to wait)."""
+    try:
+        path = np.asarray(path, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidTypeError(f"the planner must return an (m, 2) array, got {type(path).__name__}") from None
+    if path.size == 0:
+        return np.empty((0, 2))
+    if path.ndim != 2 or path.shape[1] != 2 or not np.isfinite(path).all():
+        raise InvalidInputError(f"the planner must return a finite (m, 2) path, got shape {path.shape} at t = {t}")
+    if not np.allclose(path[0], x, atol=1e-9):
+        raise InvalidInputError(f"the planner's path starts at {path[0].tolist()}, not at the robot's "
+                                f"position {x.tolist()} (t = {t})")
+    return path
+
+
+def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int | None = None,
+             classic_weight: float | None = None, mode: str | None = None, planner=None) -> Episode:
+    """Run one episode: replan with ``samples_per_step`` samples at every time step.
+
+    ``model`` (optional) steers each replanning with DeRRT* (``k`` candidates, the
+    classic steer mixed in with ``classic_weight``, the steer ``mode``; each left as
+    ``None`` comes from the model's carried settings, see
+    :class:`derrt.steering.ModelSteer`); without it the robot replans with RRT* at the
+    scenario's step size.
+    ``planner`` replaces the planning step outright: ``planner(scenario, t, x,
+    samples, seed) -> path`` (an (m, 2) array from x; empty to wait), e.g.
+    :func:`derrt.agents.joint_planner`. Deterministic for a given ``seed``.
+    """
+    from ..envs.roundabout import Roundabout
+
+    if not isinstance(scenario, Roundabout):
+        raise InvalidTypeError(
+            f"scenario must be a derrt.envs.roundabout.Roundabout, got {type(scenario).__name__}")
+    samples_per_step = _validate.integer("samples_per_step", samples_per_step, minimum=1)
+    seed = _validate.integer("seed", seed, minimum=0)
+    if planner is not None and model is not None:
+        raise InvalidInputError("pass either model= or planner=, not both")
+    if model is None and (k, classic_weight, mode) != (None, None, None):
+        raise InvalidInputError("k, classic_weight and mode configure a model's steer: pass model= too")
+    steer = None if model is None else ModelSteer(model, k=k, classic_weight=classic_weight, mode=mode)
+    step = scenario.step_size if steer is None else None   # None: the model's carried step
+    p = scenario.problem
+    static = make_checker(p.world, p.robot_radius)
+    reach = p.robot_radius + scenario.agent_radius
+    x = p.start.copy()
+    path = [x.copy()]
+    spent = steered = 0.0
+    samples = 0
+    for t in range(scenario.time_limit):
+        agents = scenario.tracks[t]
+        t0 = time.perf_counter()
+        if planner is not None:
+            plan_path = _checked_plan(planner(scenario, t, x, samples_per_step, seed * 100_003 + t), x, t)
+        else:
+            result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
+                          step_size=step, seed=seed * 100_003 + t)
+            samples += result.stats.samples
+            steered += result.stats.steer_time_s
+            invalid = result.status in (Status.INVALID_START, Status.INVALID_GOAL)
+            plan_path = np.empty((0, 2)) if invalid else result.path
+        spent += time.perf_counter() - t0
+        # nowhere to go in this snapshot (its start or goal is blocked): wait
+        x_next = x.copy() if len(plan_path) < 2 else advance_along(plan_path, scenario.robot_speed)
+        if not static.motion_valid(x, x_next):
+            return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle", samples, steered)
+        hit = swept_contact(x, x_next, agents, scenario.tracks[t + 1], reach)
+        if hit.any():
+            return Episode("collision", np.array(path + [x_next]), t + 1, spent, f"agent {int(hit.argmax())}",
+                           samples, steered)
+        x = x_next
+        path.append(x.copy())
+        if p.in_goal(x[None])[0]:
+            return Episode("success", np.array(path), t + 1, spent, None, samples, steered)
+    return Episode("timeout", np.array(path), scenario.time_limit, spent, None, samples, steered)
