@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import shipped, time_row, time_split
+from common import parallel, shipped, time_row, time_split
 
 import derrt
 from derrt.collision import make_checker
@@ -82,10 +82,8 @@ def run_timed(i: int, split: str, seconds: float) -> dict:
 
 def run_all(planners, runs: int, budgets: list[int], split: str, n_jobs: int, overrides: dict | None = None,
             scale: float = 1.0) -> list[dict]:
-    from joblib import Parallel, delayed
-
-    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, budgets, split, overrides, scale)
-                                   for p in planners for i in range(runs))
+    return parallel(run_one, [(i, p, budgets, split, overrides, scale) for p in planners for i in range(runs)],
+                    n_jobs, f"bug trap {split}")
 
 
 def costs_at(rows: list[dict], b: int) -> np.ndarray:
@@ -199,11 +197,9 @@ def sweep(runs: int, n_jobs: int) -> str:
 
 def equal_time(by: dict, budget: int, n_jobs: int) -> list[str]:
     """RRT* given, on each instance, the time DeRRT*/GRU took for ``budget`` samples there."""
-    from joblib import Parallel, delayed
-
     de = by["DeRRT*/GRU"]
-    timed = Parallel(n_jobs=n_jobs)(delayed(run_timed)(int(r["instance"]), r["split"], float(r[f"time@{budget}"]))
-                                    for r in de)
+    timed = parallel(run_timed, [(int(r["instance"]), r["split"], float(r[f"time@{budget}"])) for r in de],
+                     n_jobs, "RRT* at equal time")
     d_cost = costs_at(de, budget)
     r_cost = np.array([t["cost"] for t in timed])
     both = np.isfinite(d_cost) & np.isfinite(r_cost)

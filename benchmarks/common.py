@@ -24,6 +24,17 @@ def shipped(name: str):
     return _models[name]
 
 
+def parallel(function, calls, n_jobs: int = -1, desc: str = "runs") -> list:
+    """``[function(*args) for args in calls]`` over joblib's processes, in order, with a
+    progress bar on stderr (a run of many minutes shows where it is)."""
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    calls = list(calls)
+    results = Parallel(n_jobs=n_jobs, return_as="generator")(delayed(function)(*args) for args in calls)
+    return list(tqdm(results, total=len(calls), desc=desc, mininterval=2.0, leave=False))
+
+
 def wilson(k: int, n: int) -> tuple[float, float]:
     """The 95% Wilson interval of k successes in n trials."""
     z = 1.96

@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import shipped, summary, time_row, time_split
+from common import parallel, shipped, summary, time_row, time_split
 
 import derrt
 from derrt.envs import narrow_passage
@@ -79,10 +79,8 @@ def success_by_time(rows: list[dict], t: float) -> np.ndarray:
 
 def run_all(planners, runs: int, max_samples: int, split: str, n_jobs: int, overrides: dict | None = None) \
         -> list[dict]:
-    from joblib import Parallel, delayed
-
-    return Parallel(n_jobs=n_jobs)(delayed(run_one)(i, p, max_samples, split, overrides)
-                                   for p in planners for i in range(runs))
+    return parallel(run_one, [(i, p, max_samples, split, overrides) for p in planners for i in range(runs)],
+                    n_jobs, f"narrow passage {split}")
 
 
 def heat_map(out: Path, instance: int, runs: int) -> None:

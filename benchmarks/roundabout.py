@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import shipped, wilson
+from common import parallel, shipped, wilson
 
 import derrt
 from derrt.envs import roundabout
@@ -138,11 +138,10 @@ def length_figure(out: Path, rows: list[dict], planners: list[str]) -> None:
 def equal_time(runs: int, n_jobs: int) -> int:
     """Per agent count: the time split of each DeRRT* against RRT* at 100 samples per step,
     and RRT* with the samples per step that take DeRRT*'s planning time."""
-    from joblib import Parallel, delayed
 
     t0 = time.perf_counter()
     jobs = [(p, n, i) for p in ("RRT*", *MODELS) for n in AGENTS for i in range(runs)]
-    rows = Parallel(n_jobs=n_jobs)(delayed(run_one)(p, n, "test", i) for p, n, i in jobs)
+    rows = parallel(run_one, [(p, n, "test", i) for p, n, i in jobs], n_jobs, "episodes")
 
     def of(p, n=None):
         return [r for r in rows if r["planner"] == p and (n is None or r["agents"] == n)]
@@ -167,8 +166,8 @@ def equal_time(runs: int, n_jobs: int) -> int:
     for p in MODELS:
         samples = int(round(SAMPLES["RRT*"] * per_step(of(p)) / per_step(of("RRT*"))))
         equal[p] = samples
-        rows += Parallel(n_jobs=n_jobs)(delayed(run_one)("RRT*", n, "test", i, None, samples)
-                                        for n in AGENTS for i in range(runs))
+        rows += parallel(run_one, [("RRT*", n, "test", i, None, samples) for n in AGENTS for i in range(runs)],
+                         n_jobs, "RRT* at equal time")
         for r in rows[-len(AGENTS) * runs:]:
             r["planner"] = f"RRT* @ {p}'s time"
     for n in AGENTS:
@@ -195,13 +194,12 @@ def _disc(c, r, color):
 
 def sweep(which: str, runs: int, jobs: int) -> int:
     """Success on val (2 and 4 agents) for a grid of (k, classic weight)."""
-    from joblib import Parallel, delayed
 
     planner = {"hmm": "DeRRT*/HMM", "gru": "DeRRT*/GRU"}[which]
     grid = [(k, w) for k in (10, 20, 40) for w in (0.0, 0.2, 0.5)]
     t0 = time.perf_counter()
     jobs_list = [(s, n, VAL_SEEDS + i) for s in grid for n in (2, 4) for i in range(runs)]
-    rows = Parallel(n_jobs=jobs)(delayed(run_one)(planner, n, "val", i, s) for s, n, i in jobs_list)
+    rows = parallel(run_one, [(planner, n, "val", i, s) for s, n, i in jobs_list], jobs, "sweep")
     md = [f"## {planner} settings on val (roundabout, 2 and 4 agents, {runs} episodes each)\n",
           f"Command: `python benchmarks/roundabout.py --sweep {which}`.\n",
           "| k | classic weight | success, 2 agents | success, 4 agents | mean | length (mean ± s.e.) |",
@@ -243,14 +241,13 @@ def ablation_one(what: str, n: int, split: str, i: int) -> bool:
 
 def ablation(runs: int, jobs: int) -> int:
     """Does the GRU use the agents (val)? Does the teacher beat plain RRT* (train)?"""
-    from joblib import Parallel, delayed
 
     t0 = time.perf_counter()
     cases = [("gru", "val", VAL_SEEDS), ("gru blind", "val", VAL_SEEDS), ("rrt", "train", 0),
              ("teacher", "train", 0)]
     counts = {"gru": (2, 4, 6), "gru blind": (2, 4, 6), "rrt": (2, 4), "teacher": (2, 4)}
     jobs_list = [(w, n, sp, s0 + i) for w, sp, s0 in cases for n in counts[w] for i in range(runs)]
-    ok = Parallel(n_jobs=jobs)(delayed(ablation_one)(w, n, sp, i) for w, n, sp, i in jobs_list)
+    ok = parallel(ablation_one, jobs_list, jobs, "ablation")
     md = [f"## Roundabout ablations ({runs} episodes per cell)\n",
           "Command: `python benchmarks/roundabout.py --ablation`. DeRRT*/GRU with the shipped model and "
           "its settings on **val**, seeing the agents or not (they stay obstacles in the snapshot either "
@@ -311,7 +308,6 @@ def main() -> int:
                     help="time split and RRT* at DeRRT*'s planning time (--runs per agent count, default 30)")
     ap.add_argument("--jobs", type=int, default=-1)
     args = ap.parse_args()
-    from joblib import Parallel, delayed
 
     RESULTS.mkdir(exist_ok=True)
     if args.sweep:
@@ -332,7 +328,7 @@ def main() -> int:
     todo = [(p, n, i) for p in planners for n in AGENTS for i in range(joint_runs if p == "RRT*-joint" else runs)]
     # the slow joint episodes first, so the workers finish together
     todo.sort(key=lambda job: job[0] != "RRT*-joint")
-    rows = Parallel(n_jobs=args.jobs)(delayed(run_one)(p, n, "test", i) for p, n, i in todo)
+    rows = parallel(run_one, [(p, n, "test", i) for p, n, i in todo], args.jobs, "Table II episodes")
     rows.sort(key=lambda r: (PLANNERS.index(r["planner"]), r["agents"], r["instance"]))
     suffix = "_quick" if args.quick else ""
     with open(RESULTS / f"roundabout{suffix}.csv", "w", newline="") as f:
