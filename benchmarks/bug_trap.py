@@ -63,6 +63,7 @@ def run_one(i: int, planner: str, budgets: list[int], split: str, overrides: dic
     s = r.stats
     row = {"planner": planner, "instance": i, "split": split, "scale": scale, "solved": int(r.solved),
            "first_solution_sample": "" if s.first_solution_sample is None else s.first_solution_sample,
+           "first_solution_time": "" if s.first_solution_time is None else round(s.first_solution_time, 5),
            "time_s": round(s.time_s, 4), **time_row(s), "nodes": s.nodes, "collision_checks": s.collision_checks}
     for c in s.checkpoints:
         row[f"cost@{c.samples}"] = round(c.cost, 4) if math.isfinite(c.cost) else ""
@@ -178,19 +179,30 @@ def time_split_table(runs: int, samples: int) -> str:
                       f"DeRRT*/GRU {nodes['DeRRT*/GRU']:.0f}."])
 
 
-def sweep(runs: int, n_jobs: int) -> str:
+#: The sweep's equal wall-clock budget: success within this time, beside success at 2,000 samples.
+SWEEP_SECONDS = 0.5
+
+
+def sweep(runs: int, n_jobs: int, modes=("candidates",)) -> str:
+    """Per (mode, k, classic weight) on val: success at 2,000 samples and within
+    SWEEP_SECONDS (runs go on to 4,000 samples, RRT*'s to 10,000), length and valid moves
+    at 4,000 samples."""
     budgets = [2000, 4000]
-    lines = ["| k | classic weight | val success @2000 | val length @4000 (solved) | valid moves @4000 |",
-             "|---:|---:|---:|---:|---:|"]
-    configs = [(k, w) for k in (10, 20, 40, 80) for w in (0.0, 0.2, 0.5)]
-    for (k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [((1, 1.0), "RRT*")]:
-        overrides = None if planner == "RRT*" else {"k": k, "classic_weight": w}
-        rows = run_all([planner], runs, budgets, "val", n_jobs, overrides)
+    lines = [f"| mode | k | classic weight | val success @2000 | val success within {SWEEP_SECONDS} s | "
+             "val length @4000 (solved) | valid moves @4000 |", "|---|---:|---:|---:|---:|---:|---:|"]
+    configs = [("candidates", k, w) for k in (10, 20, 40, 80) for w in (0.0, 0.2, 0.5) if "candidates" in modes] \
+        + [("proposal", None, w) for w in (0.0, 0.2, 0.5) if "proposal" in modes]
+    for (mode, k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [(("—", "—", "—"), "RRT*")]:
+        overrides = None if planner == "RRT*" else {"k": k, "classic_weight": w, "mode": mode}
+        longer = [10_000] if planner == "RRT*" else []
+        rows = run_all([planner], runs, budgets + longer, "val", n_jobs, overrides)
         succ = float(np.isfinite(costs_at(rows, 2000)).mean())
+        in_time = np.mean([r["first_solution_time"] != "" and float(r["first_solution_time"]) <= SWEEP_SECONDS
+                           for r in rows])
         vf = statistics.mean(float(r["valid@4000"]) for r in rows)
-        label = ("RRT*", "—") if planner == "RRT*" else (k, w)
-        lines.append(f"| {label[0]} | {label[1]} | {100 * succ:.0f}% | {fmt(*mean_ci(costs_at(rows, 4000)))} | "
-                     f"{vf:.3f} |")
+        label = "RRT*" if planner == "RRT*" else mode
+        lines.append(f"| {label} | {k or '—'} | {w} | {100 * succ:.0f}% | {100 * in_time:.0f}% | "
+                     f"{fmt(*mean_ci(costs_at(rows, 4000)))} | {vf:.3f} |")
         print(lines[-1], flush=True)
     return "\n".join(lines)
 
@@ -221,6 +233,8 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--sweep", action="store_true", help="sweep k and the classic weight on the val split")
+    ap.add_argument("--modes", default="candidates",
+                    help="steer modes the sweep covers (comma-separated: candidates,proposal)")
     ap.add_argument("--time-split", action="store_true", help="where DeRRT*/GRU's time per iteration goes")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
@@ -233,7 +247,7 @@ def main() -> int:
         print(text)
         return 0
     if args.sweep:
-        table = sweep(10 if args.quick else 60, args.jobs)
+        table = sweep(10 if args.quick else 60, args.jobs, tuple(args.modes.split(",")))
         text = "## DeRRT*/GRU settings on the bug trap's val split\n\n" + table
         (RESULTS / f"bug_trap_sweep{suffix}.md").write_text(text + "\n")
         print(text)

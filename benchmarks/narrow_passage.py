@@ -106,19 +106,27 @@ def heat_map(out: Path, instance: int, runs: int) -> None:
     fig.savefig(out, dpi=110)
 
 
+#: The sweeps' equal wall-clock budget: success within this time, beside success at 600 samples.
+SWEEP_SECONDS = 0.1
+
+
 def sweep(planner: str, runs: int, n_jobs: int, modes=("candidates",)) -> str:
-    """Success on val at 600 samples per (mode, k, classic weight); with the
-    GRU also the direct-proposal mode (k does not apply to it)."""
-    lines = ["| mode | k | classic weight | val success @600 | µs/iteration |", "|---|---:|---:|---:|---:|"]
+    """Success on val at 600 samples and within SWEEP_SECONDS per (mode, k, classic weight);
+    with the GRU also the direct-proposal mode (k does not apply to it). Runs go on to
+    1,500 samples (RRT*: 8,000), beyond that time."""
+    lines = ["| mode | k | classic weight | val success @600 | val success within "
+             f"{1e3 * SWEEP_SECONDS:.0f} ms | µs/iteration |", "|---|---:|---:|---:|---:|---:|"]
     grid = [("candidates", k, w) for k in (5, 10, 20, 40, 80, 160) for w in (0.0, 0.2, 0.5)
             if "candidates" in modes] + [("proposal", None, w) for w in (0.0, 0.2, 0.5) if "proposal" in modes]
     for mode, k, w in grid:
-        rows = run_all([planner], runs, 600, "val", n_jobs, {"k": k, "classic_weight": w, "mode": mode})
+        rows = run_all([planner], runs, 1500, "val", n_jobs, {"k": k, "classic_weight": w, "mode": mode})
         lines.append(f"| {mode} | {k or '—'} | {w} | {summary(success_at(rows, 600))} | "
+                     f"{summary(success_by_time(rows, SWEEP_SECONDS))} | "
                      f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
         print(lines[-1], flush=True)
-    rows = run_all(["RRT*"], runs, 600, "val", n_jobs)
+    rows = run_all(["RRT*"], runs, RRT_SAMPLES, "val", n_jobs)
     lines.append(f"| RRT* | — | — | {summary(success_at(rows, 600))} | "
+                 f"{summary(success_by_time(rows, SWEEP_SECONDS))} | "
                  f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
     return "\n".join(lines)
 
