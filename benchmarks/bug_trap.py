@@ -201,7 +201,9 @@ def sweep(runs: int, n_jobs: int, modes=("candidates",)) -> str:
                            for r in rows])
         vf = statistics.mean(float(r["valid@4000"]) for r in rows)
         label = "RRT*" if planner == "RRT*" else mode
-        lines.append(f"| {label} | {k or '—'} | {w} | {100 * succ:.0f}% | {100 * in_time:.0f}% | "
+        short = sum(1 for r in rows if not r["solved"] and float(r["time_s"]) < SWEEP_SECONDS)
+        note = f" ({short} unsolved stopped early)" if short else ""
+        lines.append(f"| {label} | {k or '—'} | {w} | {100 * succ:.0f}% | {100 * in_time:.0f}%{note} | "
                      f"{fmt(*mean_ci(costs_at(rows, 4000)))} | {vf:.3f} |")
         print(lines[-1], flush=True)
     return "\n".join(lines)

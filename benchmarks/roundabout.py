@@ -151,7 +151,8 @@ def equal_time(runs: int, n_jobs: int) -> int:
 
     lines = [f"## Roundabout: time split and equal wall-clock time ({runs} test episodes per agent count)\n",
              "Command: `python benchmarks/roundabout.py --equal-time`. DeRRT*: "
-             + ", ".join(f"{p} {carried(p)}" for p in MODELS) + ". One run; 2 worker processes.\n",
+             + ", ".join(f"{p} {carried(p)}" for p in MODELS) + ". One run of the script; the last column "
+             "checks that the equal-time RRT* rows took about DeRRT*'s planning time.\n",
              "| planner | µs / iteration | × RRT* | steer µs / iteration | steer / RRT*'s iteration |",
              "|---|---:|---:|---:|---:|"]
     rrt_it = 1e6 * sum(r["planning_time_s"] for r in of("RRT*")) / sum(r["samples"] for r in of("RRT*"))
@@ -160,8 +161,8 @@ def equal_time(runs: int, n_jobs: int) -> int:
         it = 1e6 * sum(r["planning_time_s"] for r in rs) / sum(r["samples"] for r in rs)
         st = 1e6 * sum(r["steer_time_s"] for r in rs) / sum(r["samples"] for r in rs)
         lines.append(f"| {p} | {it:.0f} | {it / rrt_it:.2f} | {st:.0f} | {st / rrt_it:.2f} |")
-    lines += ["\n| agents | planner | success | 95% CI | path length (n) | RRT* samples per step at its time |",
-              "|---:|---|---:|---:|---:|---:|"]
+    lines += ["\n| agents | planner | success | 95% CI | path length (n) | samples per step | "
+              "planning ms per step (measured) |", "|---:|---|---:|---:|---:|---:|---:|"]
     equal = {}
     for p in MODELS:
         samples = int(round(SAMPLES["RRT*"] * per_step(of(p)) / per_step(of("RRT*"))))
@@ -178,7 +179,7 @@ def equal_time(runs: int, n_jobs: int) -> int:
             m, se, n_ok = length_stat(rs)
             samples = next((equal[q] for q in MODELS if q in p and p.startswith("RRT* @")), SAMPLES.get(p, 100))
             lines.append(f"| {n} | {p} | {ok / len(rs):.2f} | {lo:.2f}–{hi:.2f} | "
-                         f"{m:.1f} ± {se:.1f} ({n_ok}) | {samples} |")
+                         f"{m:.1f} ± {se:.1f} ({n_ok}) | {samples} | {1e3 * per_step(rs):.1f} |")
     lines.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(lines) + "\n"
     (RESULTS / "roundabout_equal_time.md").write_text(text)
@@ -297,7 +298,8 @@ def paired() -> int:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="8 episodes per agent count (joint: 1)")
-    ap.add_argument("--runs", type=int, default=100, help="test episodes per agent count")
+    ap.add_argument("--runs", type=int, default=None,
+                    help="test episodes per agent count (default 100; 30 with --equal-time)")
     ap.add_argument("--joint-runs", type=int, default=50,
                     help="test episodes per agent count for RRT*-joint (default 50: ~20 s each)")
     ap.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated subset of the planners")
@@ -317,13 +319,13 @@ def main() -> int:
     if args.paired:
         return paired()
     if args.equal_time:
-        return equal_time(args.runs if args.runs != 100 else 30, args.jobs)
+        return equal_time(args.runs or 30, args.jobs)
     t0 = time.perf_counter()
     planners = [p for p in args.planners.split(",") if p]
     unknown = sorted(set(planners) - set(PLANNERS))
     if unknown:
         ap.error(f"unknown planners {unknown}; choose from {list(PLANNERS)}")
-    runs = 8 if args.quick else args.runs
+    runs = 8 if args.quick else (args.runs or 100)
     joint_runs = 1 if args.quick else min(args.joint_runs, runs)
     todo = [(p, n, i) for p in planners for n in AGENTS for i in range(joint_runs if p == "RRT*-joint" else runs)]
     # the slow joint episodes first, so the workers finish together

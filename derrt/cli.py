@@ -5,6 +5,7 @@ a world file; ``derrt train`` retrains a shipped model."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from .envs import DEMOS, ENVS, Roundabout, demo
@@ -80,7 +81,7 @@ def _world(spec: str) -> tuple[Problem, float | None]:
     env, _, rest = spec.partition(":")
     if env in ENVS:
         split, _, seed = rest.partition(":")
-        if not seed.isdigit():
+        if not re.fullmatch(r"[0-9]+", seed):
             raise InvalidInputError(f"a generated instance is ENV:SPLIT:SEED (e.g. {env}:test:3), got {spec!r}")
         scenario = ENVS[env](split, int(seed))
         if isinstance(scenario, Roundabout):   # the agents where they are at t = 0, as discs

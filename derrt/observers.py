@@ -73,6 +73,8 @@ class Landmarks:
     """
 
     name = "landmarks"
+    #: the features after the step depend on the step's end point alone (see ModelSteer)
+    point_features = True
     OFFSET_FEATURES = ("to_entrance_along", "to_entrance_toward_axis", "to_exit_along", "to_exit_toward_axis")
 
     def __init__(self, offsets: bool = False) -> None:
@@ -171,6 +173,7 @@ class LocalPatch:
     """
 
     name = "local_patch"
+    point_features = True
 
     def __init__(self, size: int = 21, resolution: float = 1.0) -> None:
         from . import _validate
@@ -249,6 +252,7 @@ class Agents:
     """
 
     name = "agents"
+    point_features = True
     SELF_FEATURES = ("step_along", "step_across", "goal_along", "goal_across", "goal_distance")
     AGENT_FEATURES = ("agent_along", "agent_across", "agent_velocity_along", "agent_velocity_across",
                       "agent_distance")

@@ -18,6 +18,10 @@ from .exceptions import InvalidInputError, InvalidTypeError
 if TYPE_CHECKING:
     from .tree import SearchTree
 
+#: How ModelSteer picks the new point: the paper's k scored candidates, or one draw
+#: from the model's own proposal distribution restricted to the steering ball.
+STEER_MODES = ("candidates", "proposal")
+
 
 class Steer:
     """Classic RRT* steering: move from the nearest node toward ``x_rand`` by at most ``step_size``."""
@@ -88,14 +92,17 @@ class ModelSteer(Steer):
 
     Every tree node caches the model state reached there, brought up to date
     lazily: a new node takes the chosen candidate's next state when its parent is
-    the node it was steered from (a model whose ``score`` returns no next states,
-    like the GRU, has it computed on first expansion instead); otherwise
+    the node it was steered from and the model scored it (a model whose ``score``
+    returns no next states, like the GRU, a classic-part draw and proposal mode have
+    it computed on first expansion instead); otherwise
     (choose-parent picked another parent), and for every node of a subtree that
     rewiring moved, the cached state is marked stale and recomputed from the
     nearest up-to-date ancestor when the node is next expanded (:meth:`state`).
     Most nodes are never expanded again, so this costs far less than recomputing
     eagerly (docs/benchmarks.md). ``time_s`` is the wall-clock time spent in the
-    steer (proposals, state upkeep), reported as ``Stats.steer_time_s``.
+    steer during the planning loop (proposals, state upkeep, node bookkeeping),
+    reported as ``Stats.steer_time_s``; the root's state (in ``bind``) is not in it,
+    as it is not in ``Stats.time_s``.
     """
 
     tracks_nodes = True
@@ -104,9 +111,9 @@ class ModelSteer(Steer):
     #: Rejection-sampling tries per proposal-mode draw.
     TRIES = 16
 
-    def __init__(self, model, k: int | None = None, classic_weight: float | None = None, *,
-                 step_size: float | None = None, mode: str | None = None, classic_sigma: float = 0.25,
-                 argmax: bool = False) -> None:
+    def __init__(self, model, k: int | None = None, classic_weight: float | None = None,
+                 classic_sigma: float = 0.25, argmax: bool = False, *, step_size: float | None = None,
+                 mode: str | None = None) -> None:
         from . import _validate
         from .models.base import SteeringSettings, is_sequence_model
 
@@ -114,18 +121,24 @@ class ModelSteer(Steer):
             raise InvalidTypeError(
                 f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}: {model!r}")
         carried = getattr(model, "steering_", None)
-        if not isinstance(carried, SteeringSettings):   # a model that carries none: the defaults
+        if carried is None:   # a model that carries none: the defaults
             carried = SteeringSettings(step_size=getattr(model, "step_size_", None))
+        elif not isinstance(carried, SteeringSettings):
+            raise InvalidTypeError(f"model.steering_ must be a derrt.models.SteeringSettings, got {carried!r}")
         self.model = model
         self.settings = carried.override(k=k, classic_weight=classic_weight, step_size=step_size, mode=mode)
         self.k, self.classic_weight = self.settings.k, self.settings.classic_weight
         self.mode = self.settings.mode
-        if self.mode == "proposal" and not callable(getattr(model, "proposal", None)):
-            raise InvalidInputError(f"mode='proposal' needs a model with its own proposal distribution "
-                                    f"(a GRU); {type(model).__name__} has none: use mode='candidates'")
+        if self.mode == "proposal" and not (callable(getattr(model, "proposal", None))
+                                            and callable(getattr(model.observer, "unstep", None))):
+            raise InvalidInputError(f"mode='proposal' needs a model with its own proposal distribution and an "
+                                    f"observer with unstep() (a GRU); {type(model).__name__} has none: use "
+                                    "mode='candidates'")
         self.classic_sigma = _validate.real("classic_sigma", classic_sigma, minimum=0.0, strict=True)
         if not isinstance(argmax, bool):
             raise InvalidTypeError(f"argmax must be True or False, got {argmax!r}")
+        if argmax and self.mode == "proposal":
+            raise InvalidInputError("argmax=True picks among candidates: it needs mode='candidates'")
         self.argmax = argmax
 
     def preferred_step_size(self) -> float | None:
@@ -135,8 +148,7 @@ class ModelSteer(Steer):
         super().bind(tree, step_size, rng, problem)
         self.rng = rng
         self.problem = problem
-        self.time_s = 0.0
-        t0 = time.perf_counter()
+        self.time_s = 0.0   # per plan, from the first propose (the planner's clock starts after bind)
         root = np.asarray(self.model.initial_state(problem, step_size=step_size), dtype=float)
         self.tree = tree
         self.states = np.empty((len(tree.costs), root.shape[0]))
@@ -144,10 +156,11 @@ class ModelSteer(Steer):
         self.fresh = np.zeros(len(tree.costs), dtype=bool)   # states[i] is up to date
         self.fresh[0] = True
         self.recomputed = 0  # states computed lazily: after a parent change, or deferred by the model
-        self.deferred = 0    # new nodes whose model returned no next state (computed on first expansion)
+        self.deferred = 0    # new nodes with no next state from their expansion (a model that gives none,
+        # a classic-part draw, proposal mode): computed on first expansion
         self.invalidated = 0  # states an eager update would have recomputed
         self._pending: tuple[int, np.ndarray, np.ndarray] | None = None
-        self.scored = 0  # candidates scored (one model call per expansion)
+        self.scored = 0  # candidates scored (one model call per expansion); proposal mode: model draws
         self._low, self._high = problem.world.low, problem.world.high
         self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
         self._classic_scale = 1.0 / (2.0 * (self.classic_sigma * step_size) ** 2)
@@ -156,9 +169,11 @@ class ModelSteer(Steer):
         self._drawn = self.DRAW_CHUNK   # draws used of the current chunk
         self._next_states = None        # the last scoring's next states (None: not scored)
         # models that split a step's observation into the step and what its end point
-        # gives (advance_chain/point_codes) have the latter cached per node, computed in
-        # batches of all the nodes added since the last batch
-        self._chains = callable(getattr(self.model, "advance_chain", None))
+        # gives (advance_chain/point_codes; exact only for an observer whose features
+        # after the step depend on the end point alone) have the latter cached per node
+        self._chains = callable(getattr(self.model, "advance_chain", None)) \
+            and callable(getattr(self.model, "point_codes", None)) \
+            and getattr(self.model.observer, "point_features", False) is True
         if self._chains:
             root_code = self.model.point_codes(problem, problem.start[None], step_size)
             self.codes = np.empty((len(tree.costs), root_code.shape[1]))
@@ -168,7 +183,6 @@ class ModelSteer(Steer):
             self._coded = 1   # batched: nodes 0 .. _coded - 1 have their point codes
             self.has_code = np.zeros(len(tree.costs), dtype=bool)   # node by node
             self.has_code[0] = True
-        self.time_s += time.perf_counter() - t0
 
     def _draw_chunk(self) -> None:
         """The random numbers of the next DRAW_CHUNK iterations, in a few calls."""

@@ -15,6 +15,7 @@ from derrt.envs.roundabout import roundabout
 from derrt.exceptions import NotFittedError
 from derrt.models import HMMSteering, load, pretrained
 from derrt.models.base import SteeringSettings
+from derrt.observers import Landmarks
 from derrt.steering import ModelSteer, _softmax
 from derrt.tree import SearchTree
 
@@ -418,3 +419,94 @@ def test_advance_chain_equals_repeated_advance(name, env):
         ref.append(s)
     assert chain.shape == (len(ends), len(s0))
     np.testing.assert_allclose(chain, np.array(ref), rtol=0, atol=1e-9)
+
+
+class FixedCandidates(ModelSteer):
+    """A ModelSteer whose ball offsets are always the same few points, so the choice
+    frequencies of many draws can be compared with choice_probabilities."""
+
+    OFFSETS = np.array([[0.0, 0.0], [1.0, 0.5], [-2.0, 1.0], [0.5, -3.0], [2.5, 2.5]])
+
+    def _draw_chunk(self):
+        super()._draw_chunk()
+        self._offsets[:] = self.OFFSETS
+
+
+@pytest.mark.parametrize("w", [0.0, 0.35, 1.0])
+def test_the_sampler_draws_each_candidate_with_its_mixture_probability(w):
+    p = narrow_passage("val", 0).problem
+    x = p.start + np.array([8.0, 0.0])           # the whole ball inside the map
+    steer, tree = _bound(CountingModel(), p, root=x, k=5, classic_weight=w)
+    mu = x + np.array([6.0, 0.0])
+    x_rand = x + np.array([20.0, 0.0])
+    candidates = x + FixedCandidates.OFFSETS
+    candidates[0] = mu
+    steer.__class__ = FixedCandidates
+    steer._drawn = steer.DRAW_CHUNK
+    picks = np.array([steer.propose(tree, 0, x_rand) for _ in range(6000)])
+    counts = np.array([(np.abs(picks - c).sum(axis=1) < 1e-12).sum() for c in candidates])
+    assert counts.sum() == len(picks)
+    log_p = 2.0 * (candidates[:, 0] - x[0])          # CountingModel's score
+    expected = steer.choice_probabilities(log_p, candidates, mu) * len(picks)
+    # within 5 binomial standard deviations, cell by cell
+    assert np.all(np.abs(counts - expected) <= 5 * np.sqrt(expected * (1 - expected / len(picks))) + 1)
+
+
+def test_unstep_inverts_steps_for_every_observer():
+    from derrt.observers import Agents, LocalPatch
+
+    rng = np.random.default_rng(3)
+    for observer, problem in ((Landmarks(), narrow_passage("val", 1).problem),
+                              (LocalPatch(21), bug_trap("val", 1).problem),
+                              (Agents(), roundabout(3, "val", 2).snapshot(0))):
+        for _ in range(5):
+            x = rng.uniform(problem.world.low, problem.world.high)
+            pts = x + rng.normal(0, 3.0, (7, 2))
+            steps = observer.steps(problem, x, pts, 4.0)
+            np.testing.assert_allclose(observer.unstep(problem, x, steps, 4.0), pts, atol=1e-12)
+
+
+def test_hmm_lazy_next_states_equal_the_batched_ones(hmm):
+    p = narrow_passage("val", 0).problem
+    rng = np.random.default_rng(0)
+    cands = p.start + rng.normal(0, 2.0, (9, 2))
+    f = hmm.observer.observe(p, p.start, cands, 6.0)
+    state = hmm.initial_state(p)
+    _, lazy = hmm.score(state, p.start, cands, None, f)
+    _, batched = hmm.score(np.stack([state, state]), p.start, cands, None, f[:, None].repeat(2, axis=1))
+    full = np.asarray(lazy)
+    assert full.shape == lazy.shape == (9, hmm.n_states)
+    for i in range(9):
+        np.testing.assert_allclose(lazy[i], full[i], atol=1e-12)
+        np.testing.assert_allclose(lazy[i], batched[i, 0], atol=1e-12)
+    np.testing.assert_allclose(lazy[2:5], full[2:5])
+
+
+def test_per_agent_gru_chain_equals_stepwise_advance():
+    m = pretrained("roundabout_gru")
+    sc = roundabout(3, "val", 4)
+    p = sc.snapshot(0)
+    rng = np.random.default_rng(2)
+    pts = p.start + np.cumsum(rng.normal(0, 2.0, (5, 2)), axis=0)
+    prev = np.vstack([p.start, pts[:-1]])
+    s = s0 = m.initial_state(p, 6.0)
+    ref = []
+    for a, b in zip(prev, pts):
+        s = m.advance(s, a, b, m.observer.observe(p, a, b[None], 6.0)[0])
+        ref.append(s)
+    got = m.advance_chain(s0, m.observer.steps(p, prev, pts, 6.0), m.point_codes(p, pts, 6.0))
+    np.testing.assert_allclose(got, np.array(ref), atol=1e-9)
+
+
+def test_bad_carried_settings_and_proposal_argmax_are_refused(gru):
+    import copy
+
+    broken = copy.copy(gru)
+    broken.steering_ = {"k": 10}
+    with pytest.raises(derrt.InvalidTypeError, match="steering_"):
+        ModelSteer(broken)
+    with pytest.raises(derrt.InvalidInputError, match="argmax"):
+        ModelSteer(gru, mode="proposal", argmax=True)
+    with pytest.raises(derrt.InvalidTypeError, match="mode"):
+        ModelSteer(gru, mode=3)
+    assert ModelSteer(gru, 20, 0.1, 0.3).settings.k == 20           # the positional order of before

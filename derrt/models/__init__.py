@@ -8,7 +8,7 @@
 - :func:`load` / :func:`pretrained` -- model files and the models shipped in the package.
 """
 
-from .base import SequenceModel
+from .base import SequenceModel, SteeringSettings
 from .hmm import HMMSteering
 from .io import load, pretrained
 
@@ -25,5 +25,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'derrt.models' has no attribute {name!r}")
 
 
-__all__ = ["AgentsGRUSteering", "AgentsHMMSteering", "GRUSteering", "HMMSteering", "SequenceModel", "load",
-           "pretrained"]
+__all__ = ["AgentsGRUSteering", "AgentsHMMSteering", "GRUSteering", "HMMSteering", "SequenceModel",
+           "SteeringSettings", "load", "pretrained"]

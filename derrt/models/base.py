@@ -11,7 +11,9 @@ candidate steps from one node in a single vectorised call::
 path so far and ``next_states[i]`` the state after it. ``advance`` computes one step's
 state without scoring -- the planner calls it when rewiring gives a node a new
 parent, where the original expansion's ``mu`` no longer applies, so a state may
-depend on the path's points but not on ``mu``.
+depend on the path's points but not on ``mu``. (A model may also offer
+``point_codes``/``advance_chain``, the same states along a whole chain in fewer calls,
+which the planner then uses instead; :class:`~derrt.models.GRUSteering` does.)
 
 Every model also carries :class:`SteeringSettings` (``model.steering_``): how it
 plans best, chosen by its training recipe on the val split and saved in its file.
@@ -25,15 +27,13 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .. import _validate
-from ..exceptions import InvalidInputError, NotFittedError
+from ..exceptions import InvalidInputError, InvalidTypeError, NotFittedError
 from ..observers import Observer
 from ..problem import Problem
+from ..steering import STEER_MODES
 
 #: Version of the saved-model file layout; bumped when it changes.
 MODEL_FORMAT = 1
-#: How ModelSteer picks the new point: the paper's k scored candidates, or one draw
-#: from the model's own proposal distribution restricted to the steering ball.
-STEER_MODES = ("candidates", "proposal")
 
 __all__ = ["MODEL_FORMAT", "NotFittedError", "STEER_MODES", "SequenceModel", "SteeringSettings",
            "default_steering", "is_sequence_model"]
@@ -55,6 +55,8 @@ class SteeringSettings:
         object.__setattr__(self, "classic_weight", _validate.probability("classic_weight", self.classic_weight))
         object.__setattr__(self, "step_size", _validate.real("step_size", self.step_size, minimum=0.0,
                                                              strict=True, allow_none=True))
+        if not isinstance(self.mode, str):
+            raise InvalidTypeError(f"mode must be a string, one of {STEER_MODES!r}, got {self.mode!r}")
         if self.mode not in STEER_MODES:
             raise InvalidInputError(f"mode must be one of {STEER_MODES!r}, got {self.mode!r}")
 

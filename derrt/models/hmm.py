@@ -37,19 +37,26 @@ def _next_state(post: np.ndarray, total: np.ndarray, transition: np.ndarray) -> 
 
 
 class _NextStates:
-    """The next states of scored candidates, each computed when it is asked for."""
+    """The (k, S) next states of scored candidates, each row computed when it is asked
+    for (the planner keeps one); any other use gets the whole array."""
 
     def __init__(self, post: np.ndarray, total: np.ndarray, transition: np.ndarray) -> None:
         self.post, self.total, self.transition = post, total, transition
+        self.shape = post.shape
+        self._all: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.post)
 
     def __getitem__(self, i):
-        return _next_state(self.post[i], self.total[i], self.transition)
+        if isinstance(i, (int, np.integer)):
+            return _next_state(self.post[i], self.total[i], self.transition)
+        return self.__array__()[i]
 
     def __array__(self, dtype=None, copy=None):
-        return np.asarray(_next_state(self.post, self.total, self.transition), dtype=dtype)
+        if self._all is None:
+            self._all = _next_state(self.post, self.total, self.transition)
+        return self._all if dtype is None else self._all.astype(dtype)
 
 
 class HMMSteering:
