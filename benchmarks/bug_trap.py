@@ -185,7 +185,7 @@ SWEEP_SECONDS = 0.5
 
 def sweep(runs: int, n_jobs: int, modes=("candidates",)) -> str:
     """Per (mode, k, classic weight) on val: success at 2,000 samples and within
-    SWEEP_SECONDS (runs go on to 4,000 samples, RRT*'s to 10,000), length and valid moves
+    SWEEP_SECONDS (runs go on to 6,000 samples, RRT*'s to 10,000), length and valid moves
     at 4,000 samples."""
     budgets = [2000, 4000]
     lines = [f"| mode | k | classic weight | val success @2000 | val success within {SWEEP_SECONDS} s | "
@@ -194,7 +194,7 @@ def sweep(runs: int, n_jobs: int, modes=("candidates",)) -> str:
         + [("proposal", None, w) for w in (0.0, 0.2, 0.5) if "proposal" in modes]
     for (mode, k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [(("—", "—", "—"), "RRT*")]:
         overrides = None if planner == "RRT*" else {"k": k, "classic_weight": w, "mode": mode}
-        longer = [10_000] if planner == "RRT*" else []
+        longer = [10_000] if planner == "RRT*" else [6000]   # past SWEEP_SECONDS for every setting
         rows = run_all([planner], runs, budgets + longer, "val", n_jobs, overrides)
         succ = float(np.isfinite(costs_at(rows, 2000)).mean())
         in_time = np.mean([r["first_solution_time"] != "" and float(r["first_solution_time"]) <= SWEEP_SECONDS
