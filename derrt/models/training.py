@@ -84,7 +84,7 @@ RECIPES = {
                              "python benchmarks/roundabout.py --sweep gru"),
     "roundabout_hmm": Recipe("roundabout", 200, 100,
                              "per-agent 3-state HMM, Agents observer, the same traces", _roundabout_hmm,
-                             {"k": 20, "classic_weight": 0.2, "mode": "candidates"},
+                             {"k": 40, "classic_weight": 0.2, "mode": "candidates"},
                              "python benchmarks/roundabout.py --sweep hmm"),
 }
 
