@@ -9,7 +9,7 @@ after the other; compare the ratios (DeRRT* / RRT*), not absolute times:
 
 Each benchmark's settings are the val-chosen ones of its Table (narrow passage HMM k 80,
 weight 0.2, GRU k 80, weight 0; bug trap k 40, weight 0.2; roundabout GRU k 10,
-weight 0.2, HMM k 20, weight 0.2), passed explicitly so that both checkouts plan the
+weight 0.2, HMM k 40, weight 0.2), passed explicitly so that both checkouts plan the
 same planner; val instances, planner seed = instance, one process.
 """
 
@@ -58,7 +58,7 @@ def main() -> int:
         de = per_iteration(lambda m=model, k=k, w=w: ModelSteer(m, k=k, classic_weight=w), gen, samples, runs)
         print(f"| {label} | {rrt[0]:.0f} | {de[0]:.0f} | {de[0] / rrt[0]:.2f} | {rrt[1]:.0f} | {de[1]:.0f} | "
               f"{de[1] / rrt[1]:.2f} | {de[2]:.0f} | {de[2] / rrt[0]:.2f} |", flush=True)
-    for name, k in (("roundabout_gru", 10), ("roundabout_hmm", 20)):
+    for name, k in (("roundabout_gru", 10), ("roundabout_hmm", 40)):
         model = pretrained(name)
         t = {}
         for label, m in (("RRT*", None), ("DeRRT*", model)):
