@@ -55,13 +55,13 @@ VAL_SEEDS = 1000          # val instances 1000, 1001, ... (the split's seeds are
 
 
 def episode(planner: str, n: int, split: str, i: int, settings: tuple[int, float] | None = None,
-            samples: int | None = None):
+            samples: int | None = None, seconds: float | None = None):
     """One episode of ``planner``: the shipped models with their carried settings, unless
     ``settings`` (k, classic weight) overrides them (the val sweeps); ``samples`` per step."""
     sc = roundabout(n, split, i)
     samples = samples or SAMPLES[planner]
     if planner == "RRT*":
-        return sc, derrt.simulate(sc, samples_per_step=samples, seed=i)
+        return sc, derrt.simulate(sc, samples_per_step=samples, seed=i, time_limit_per_step=seconds)
     if planner == "RRT*-joint":
         from derrt.agents import joint_planner
 
@@ -76,12 +76,13 @@ def carried(planner: str) -> str:
     return f"k = {s.k}, classic weight {s.classic_weight}"
 
 
-def run_one(planner: str, n: int, split: str, i: int, settings=None, samples: int | None = None) -> dict:
-    _, ep = episode(planner, n, split, i, settings, samples)
+def run_one(planner: str, n: int, split: str, i: int, settings=None, samples: int | None = None,
+            seconds: float | None = None) -> dict:
+    _, ep = episode(planner, n, split, i, settings, samples, seconds)
     return {"planner": planner, "agents": n, "instance": i, "outcome": ep.outcome, "steps": ep.steps,
             "length": round(ep.length, 3), "planning_time_s": round(ep.planning_time_s, 4),
             "collided_with": ep.collided_with or "", "samples": ep.samples,
-            "steer_time_s": round(ep.steer_time_s, 4)}
+            "steer_time_s": round(ep.steer_time_s, 4), "loop_time_s": round(ep.loop_time_s, 4)}
 
 
 def length_stat(rows: list[dict]) -> tuple[float, float, int]:
@@ -137,49 +138,50 @@ def length_figure(out: Path, rows: list[dict], planners: list[str]) -> None:
 
 def equal_time(runs: int, n_jobs: int) -> int:
     """Per agent count: the time split of each DeRRT* against RRT* at 100 samples per step,
-    and RRT* with the samples per step that take DeRRT*'s planning time."""
-
+    and RRT* whose every replanning runs for DeRRT*'s mean planning-loop time per step at
+    that agent count (``simulate(time_limit_per_step=...)``), measured in this run."""
     t0 = time.perf_counter()
-    jobs = [(p, n, i) for p in ("RRT*", *MODELS) for n in AGENTS for i in range(runs)]
-    rows = parallel(run_one, [(p, n, "test", i) for p, n, i in jobs], n_jobs, "episodes")
+    jobs = [(p, n, "test", i) for p in ("RRT*", *MODELS) for n in AGENTS for i in range(runs)]
+    rows = parallel(run_one, jobs, n_jobs, "episodes")
 
     def of(p, n=None):
         return [r for r in rows if r["planner"] == p and (n is None or r["agents"] == n)]
 
-    def per_step(rs):
-        return sum(r["planning_time_s"] for r in rs) / sum(r["steps"] for r in rs)
+    def per_step(rs, field):
+        return sum(r[field] for r in rs) / sum(r["steps"] for r in rs)
 
     lines = [f"## Roundabout: time split and equal wall-clock time ({runs} test episodes per agent count)\n",
              "Command: `python benchmarks/roundabout.py --equal-time`. DeRRT*: "
-             + ", ".join(f"{p} {carried(p)}" for p in MODELS) + ". One run of the script; the last column "
-             "checks that the equal-time RRT* rows took about DeRRT*'s planning time.\n",
+             + ", ".join(f"{p} {carried(p)}" for p in MODELS) + ". One run of the script. The equal-time RRT* "
+             "replans at every step until DeRRT*'s mean loop time per step at that agent count has passed; "
+             "the last two columns are measured.\n",
              "| planner | µs / iteration | × RRT* | steer µs / iteration | steer / RRT*'s iteration |",
              "|---|---:|---:|---:|---:|"]
-    rrt_it = 1e6 * sum(r["planning_time_s"] for r in of("RRT*")) / sum(r["samples"] for r in of("RRT*"))
+    rrt_it = 1e6 * sum(r["loop_time_s"] for r in of("RRT*")) / sum(r["samples"] for r in of("RRT*"))
     for p in ("RRT*", *MODELS):
         rs = of(p)
-        it = 1e6 * sum(r["planning_time_s"] for r in rs) / sum(r["samples"] for r in rs)
+        it = 1e6 * sum(r["loop_time_s"] for r in rs) / sum(r["samples"] for r in rs)
         st = 1e6 * sum(r["steer_time_s"] for r in rs) / sum(r["samples"] for r in rs)
         lines.append(f"| {p} | {it:.0f} | {it / rrt_it:.2f} | {st:.0f} | {st / rrt_it:.2f} |")
-    lines += ["\n| agents | planner | success | 95% CI | path length (n) | samples per step | "
-              "planning ms per step (measured) |", "|---:|---|---:|---:|---:|---:|---:|"]
-    equal = {}
     for p in MODELS:
-        samples = int(round(SAMPLES["RRT*"] * per_step(of(p)) / per_step(of("RRT*"))))
-        equal[p] = samples
-        rows += parallel(run_one, [("RRT*", n, "test", i, None, samples) for n in AGENTS for i in range(runs)],
-                         n_jobs, "RRT* at equal time")
-        for r in rows[-len(AGENTS) * runs:]:
+        # (at least 1 ms: an episode may end before any planning loop runs)
+        budget = {n: max(per_step(of(p, n), "loop_time_s"), 1e-3) for n in AGENTS}
+        timed = parallel(run_one, [("RRT*", n, "test", i, None, 1_000_000, budget[n]) for n in AGENTS
+                                   for i in range(runs)], n_jobs, "RRT* at equal time")
+        for r in timed:
             r["planner"] = f"RRT* @ {p}'s time"
+        rows += timed
+    lines += ["\n| agents | planner | success | 95% CI | path length (n) | samples per step | "
+              "loop ms per step | planning ms per step |", "|---:|---|---:|---:|---:|---:|---:|---:|"]
     for n in AGENTS:
         for p in ("RRT*", *MODELS, *(f"RRT* @ {m}'s time" for m in MODELS)):
             rs = of(p, n)
             ok = sum(r["outcome"] == "success" for r in rs)
             lo, hi = wilson(ok, len(rs))
             m, se, n_ok = length_stat(rs)
-            samples = next((equal[q] for q in MODELS if q in p and p.startswith("RRT* @")), SAMPLES.get(p, 100))
-            lines.append(f"| {n} | {p} | {ok / len(rs):.2f} | {lo:.2f}–{hi:.2f} | "
-                         f"{m:.1f} ± {se:.1f} ({n_ok}) | {samples} | {1e3 * per_step(rs):.1f} |")
+            lines.append(f"| {n} | {p} | {ok / len(rs):.2f} | {lo:.2f}–{hi:.2f} | {m:.1f} ± {se:.1f} ({n_ok}) | "
+                         f"{per_step(rs, 'samples'):.0f} | {1e3 * per_step(rs, 'loop_time_s'):.1f} | "
+                         f"{1e3 * per_step(rs, 'planning_time_s'):.1f} |")
     lines.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(lines) + "\n"
     (RESULTS / "roundabout_equal_time.md").write_text(text)
@@ -332,12 +334,16 @@ def main() -> int:
     todo.sort(key=lambda job: job[0] != "RRT*-joint")
     rows = parallel(run_one, [(p, n, "test", i) for p, n, i in todo], args.jobs, "Table II episodes")
     rows.sort(key=lambda r: (PLANNERS.index(r["planner"]), r["agents"], r["instance"]))
-    suffix = "_quick" if args.quick else ""
+    # a subset of the planners writes its own files, so Table II's full files are kept
+    suffix = ("_quick" if args.quick else "") + ("" if set(planners) == set(PLANNERS) else
+                                                 "_" + "_".join(p.replace("*", "").replace("/", "-").lower()
+                                                                for p in planners))
     with open(RESULTS / f"roundabout{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "")
+    cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "") \
+        + ("" if set(planners) == set(PLANNERS) else f" --planners {args.planners}")
     settings = ", ".join(f"{p} {carried(p)}" for p in MODELS)
     md = [f"## Table II: roundabout, {runs} test episodes per agent count"
           + (f" ({joint_runs} for RRT*-joint)" if joint_runs != runs and "RRT*-joint" in planners else "") + "\n",

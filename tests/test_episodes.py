@@ -112,3 +112,13 @@ def test_simulate_rejects_bad_input():
         derrt.simulate(derrt.envs.narrow_passage("test", 0))
     with pytest.raises(derrt.InvalidInputError, match="samples_per_step must be >= 1"):
         derrt.simulate(roundabout(2), samples_per_step=0)
+
+
+def test_simulate_can_bound_each_replanning_by_time():
+    sc = roundabout(2, "test", 1, time_limit=3)
+    ep = derrt.simulate(sc, samples_per_step=1_000_000, seed=0, time_limit_per_step=0.002)
+    # each replanning stopped by the clock, long before its sample budget
+    assert 0 < ep.samples < ep.steps * 100_000
+    assert 0 < ep.loop_time_s <= ep.planning_time_s and ep.loop_time_s < ep.steps * 0.05
+    with pytest.raises(derrt.InvalidInputError, match="time_limit_per_step must be > 0"):
+        derrt.simulate(sc, time_limit_per_step=0.0)

@@ -36,6 +36,7 @@ class Episode:
     collided_with: str | None = None   # "obstacle" or "agent i"
     samples: int = 0            # planner iterations, all steps (a custom planner's are not counted)
     steer_time_s: float = 0.0   # of planning_time_s, spent in DeRRT*'s steer
+    loop_time_s: float = 0.0    # of planning_time_s, in the planners' loops (Stats.time_s), all steps
 
     @property
     def success(self) -> bool:
@@ -73,7 +74,8 @@ def _checked_plan(path, x: np.ndarray, t: int) -> np.ndarray:
 
 
 def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int | None = None,
-             classic_weight: float | None = None, mode: str | None = None, planner=None) -> Episode:
+             classic_weight: float | None = None, mode: str | None = None, planner=None,
+             time_limit_per_step: float | None = None) -> Episode:
     """Run one episode: replan with ``samples_per_step`` samples at every time step.
 
     ``model`` (optional) steers each replanning with DeRRT* (``k`` candidates, the
@@ -83,7 +85,10 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     scenario's step size.
     ``planner`` replaces the planning step outright: ``planner(scenario, t, x,
     samples, seed) -> path`` (an (m, 2) array from x; empty to wait), e.g.
-    :func:`derrt.agents.joint_planner`. Deterministic for a given ``seed``.
+    :func:`derrt.agents.joint_planner`. ``time_limit_per_step`` (seconds) also stops each
+    replanning's loop at that time (``plan(time_limit=...)``), for comparisons at equal
+    wall-clock time; the episode is then no longer deterministic. Deterministic for a
+    given ``seed`` otherwise.
     """
     from ..envs.roundabout import Roundabout
 
@@ -92,6 +97,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
             f"scenario must be a derrt.envs.roundabout.Roundabout, got {type(scenario).__name__}")
     samples_per_step = _validate.integer("samples_per_step", samples_per_step, minimum=1)
     seed = _validate.integer("seed", seed, minimum=0)
+    _validate.real("time_limit_per_step", time_limit_per_step, minimum=0.0, strict=True, allow_none=True)
     if planner is not None and model is not None:
         raise InvalidInputError("pass either model= or planner=, not both")
     if model is None and (k, classic_weight, mode) != (None, None, None):
@@ -103,7 +109,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     reach = p.robot_radius + scenario.agent_radius
     x = p.start.copy()
     path = [x.copy()]
-    spent = steered = 0.0
+    spent = steered = looped = 0.0
     samples = 0
     for t in range(scenario.time_limit):
         agents = scenario.tracks[t]
@@ -112,16 +118,18 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
             plan_path = _checked_plan(planner(scenario, t, x, samples_per_step, seed * 100_003 + t), x, t)
         else:
             result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
-                          step_size=step, seed=seed * 100_003 + t)
+                          step_size=step, seed=seed * 100_003 + t, time_limit=time_limit_per_step)
             samples += result.stats.samples
             steered += result.stats.steer_time_s
+            looped += result.stats.time_s
             invalid = result.status in (Status.INVALID_START, Status.INVALID_GOAL)
             plan_path = np.empty((0, 2)) if invalid else result.path
         spent += time.perf_counter() - t0
         # nowhere to go in this snapshot (its start or goal is blocked): wait
         x_next = x.copy() if len(plan_path) < 2 else advance_along(plan_path, scenario.robot_speed)
         if not static.motion_valid(x, x_next):
-            return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle", samples, steered)
+            return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle", samples, steered,
+                           looped)
         hit = swept_contact(x, x_next, agents, scenario.tracks[t + 1], reach)
         if hit.any():
             return Episode("collision", np.array(path + [x_next]), t + 1, spent, f"agent {int(hit.argmax())}",
@@ -129,5 +137,5 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
         x = x_next
         path.append(x.copy())
         if p.in_goal(x[None])[0]:
-            return Episode("success", np.array(path), t + 1, spent, None, samples, steered)
-    return Episode("timeout", np.array(path), scenario.time_limit, spent, None, samples, steered)
+            return Episode("success", np.array(path), t + 1, spent, None, samples, steered, looped)
+    return Episode("timeout", np.array(path), scenario.time_limit, spent, None, samples, steered, looped)
