@@ -122,3 +122,16 @@ def test_simulate_can_bound_each_replanning_by_time():
     assert 0 < ep.loop_time_s <= ep.planning_time_s and ep.loop_time_s < ep.steps * 0.05
     with pytest.raises(derrt.InvalidInputError, match="time_limit_per_step must be > 0"):
         derrt.simulate(sc, time_limit_per_step=0.0)
+
+
+def test_every_outcome_reports_its_planning_loop_time():
+    from derrt.models import pretrained
+
+    outcomes = {}
+    for i in range(6):
+        ep = derrt.simulate(roundabout(6, "test", i), pretrained("roundabout_gru"), seed=i)
+        outcomes.setdefault(ep.outcome, []).append(ep)
+    assert {"success", "collision"} <= set(outcomes)
+    for eps in outcomes.values():
+        for ep in eps:
+            assert 0 < ep.loop_time_s <= ep.planning_time_s and 0 < ep.samples <= 100 * ep.steps

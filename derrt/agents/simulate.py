@@ -111,6 +111,10 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     path = [x.copy()]
     spent = steered = looped = 0.0
     samples = 0
+
+    def end(outcome: str, steps: int, positions: list, collided_with: str | None = None) -> Episode:
+        return Episode(outcome, np.array(positions), steps, spent, collided_with, samples, steered, looped)
+
     for t in range(scenario.time_limit):
         agents = scenario.tracks[t]
         t0 = time.perf_counter()
@@ -128,14 +132,12 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
         # nowhere to go in this snapshot (its start or goal is blocked): wait
         x_next = x.copy() if len(plan_path) < 2 else advance_along(plan_path, scenario.robot_speed)
         if not static.motion_valid(x, x_next):
-            return Episode("collision", np.array(path + [x_next]), t + 1, spent, "obstacle", samples, steered,
-                           looped)
+            return end("collision", t + 1, path + [x_next], "obstacle")
         hit = swept_contact(x, x_next, agents, scenario.tracks[t + 1], reach)
         if hit.any():
-            return Episode("collision", np.array(path + [x_next]), t + 1, spent, f"agent {int(hit.argmax())}",
-                           samples, steered)
+            return end("collision", t + 1, path + [x_next], f"agent {int(hit.argmax())}")
         x = x_next
         path.append(x.copy())
         if p.in_goal(x[None])[0]:
-            return Episode("success", np.array(path), t + 1, spent, None, samples, steered, looped)
-    return Episode("timeout", np.array(path), scenario.time_limit, spent, None, samples, steered, looped)
+            return end("success", t + 1, path)
+    return end("timeout", scenario.time_limit, path)
