@@ -22,7 +22,7 @@ from .collision import CollisionChecker, make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
 from .neighbors import IncrementalKDTree
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
-from .steering import STEER_MODES, Steer
+from .steering import Steer, check_mode
 from .tree import SearchTree
 
 #: Default steering range as a fraction of the world's diagonal (OMPL's default range is 0.2x the maximum extent).
@@ -90,9 +90,8 @@ class PlannerConfig:
         _validate.integer("k", self.k, minimum=1, allow_none=True)
         if self.classic_weight is not None:
             _validate.probability("classic_weight", self.classic_weight)
-        if self.mode is not None and self.mode not in STEER_MODES:
-            raise (InvalidInputError if isinstance(self.mode, str) else InvalidTypeError)(
-                f"mode must be one of {STEER_MODES!r}, got {self.mode!r}")
+        if self.mode is not None:
+            check_mode(self.mode)
         _validate.integer("seed", self.seed, minimum=0, allow_none=True)
         _validate.real("time_limit", self.time_limit, minimum=0.0, strict=True, allow_none=True)
 

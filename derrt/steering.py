@@ -23,6 +23,15 @@ if TYPE_CHECKING:
 STEER_MODES = ("candidates", "proposal")
 
 
+def check_mode(mode: object) -> str:
+    """``mode`` if it is one of STEER_MODES, else the typed error naming it."""
+    if not isinstance(mode, str):
+        raise InvalidTypeError(f"mode must be a string, one of {STEER_MODES!r}, got {mode!r}")
+    if mode not in STEER_MODES:
+        raise InvalidInputError(f"mode must be one of {STEER_MODES!r}, got {mode!r}")
+    return mode
+
+
 class Steer:
     """Classic RRT* steering: move from the nearest node toward ``x_rand`` by at most ``step_size``."""
 
@@ -115,14 +124,14 @@ class ModelSteer(Steer):
                  classic_sigma: float = 0.25, argmax: bool = False, *, step_size: float | None = None,
                  mode: str | None = None) -> None:
         from . import _validate
-        from .models.base import SteeringSettings, is_sequence_model
+        from .models.base import SteeringSettings, default_steering, is_sequence_model
 
         if not is_sequence_model(model):
             raise InvalidTypeError(
                 f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}: {model!r}")
         carried = getattr(model, "steering_", None)
         if carried is None:   # a model that carries none: the defaults
-            carried = SteeringSettings(step_size=getattr(model, "step_size_", None))
+            carried = default_steering(model)
         elif not isinstance(carried, SteeringSettings):
             raise InvalidTypeError(f"model.steering_ must be a derrt.models.SteeringSettings, got {carried!r}")
         self.model = model
@@ -227,9 +236,7 @@ class ModelSteer(Steer):
         elif u < w:
             # the mixture's classic part, drawn with probability w (u / w is uniform again):
             # the model is not consulted, its state not needed
-            d = candidates - mu
-            cs = np.cumsum(_softmax(-(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) * self._classic_scale))
-            i = _draw(cs, u / w)
+            i = _draw(np.cumsum(self._classic_probabilities(candidates, mu)), u / w)
         else:
             log_p = self._score(i_near, x_near, candidates, mu)
             m = log_p.max()
@@ -286,9 +293,13 @@ class ModelSteer(Steer):
         w = self.classic_weight
         if w == 0.0:
             return _softmax(log_p)
-        d = candidates - mu
-        classic = _softmax(-(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) * self._classic_scale)
+        classic = self._classic_probabilities(candidates, mu)
         return classic if w == 1.0 else w * classic + (1.0 - w) * _softmax(log_p)
+
+    def _classic_probabilities(self, candidates: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """``q_classic``: N(mu, sigma * step_size) normalised over the candidates."""
+        d = candidates - mu
+        return _softmax(-(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) * self._classic_scale)
 
     def node_added(self, tree: SearchTree, i: int) -> None:
         t0 = time.perf_counter()

@@ -27,10 +27,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .. import _validate
-from ..exceptions import InvalidInputError, InvalidTypeError, NotFittedError
+from ..exceptions import InvalidInputError, NotFittedError
 from ..observers import Observer
 from ..problem import Problem
-from ..steering import STEER_MODES
+from ..steering import STEER_MODES, check_mode
 
 #: Version of the saved-model file layout; bumped when it changes.
 MODEL_FORMAT = 1
@@ -55,10 +55,7 @@ class SteeringSettings:
         object.__setattr__(self, "classic_weight", _validate.probability("classic_weight", self.classic_weight))
         object.__setattr__(self, "step_size", _validate.real("step_size", self.step_size, minimum=0.0,
                                                              strict=True, allow_none=True))
-        if not isinstance(self.mode, str):
-            raise InvalidTypeError(f"mode must be a string, one of {STEER_MODES!r}, got {self.mode!r}")
-        if self.mode not in STEER_MODES:
-            raise InvalidInputError(f"mode must be one of {STEER_MODES!r}, got {self.mode!r}")
+        check_mode(self.mode)
 
     def override(self, **values) -> SteeringSettings:
         """These settings with every value that is not ``None`` replaced (an explicit value wins)."""

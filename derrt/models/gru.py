@@ -196,10 +196,7 @@ class GRUSteering:
 
     def score(self, state, x_from, candidates, mu, features):
         """Log-density of each candidate's step under the node's Gaussian; next states on demand."""
-        m0, m1, a, b = state[-HEAD:].tolist()
-        d = features[:, :2] - (m0, m1)
-        d *= (math.exp(-a), math.exp(-b))
-        return (-_LOG_2PI - a - b) - 0.5 * np.einsum("ij,ij->i", d, d), None
+        return gaussian_log_density(state[-HEAD:], features[:, :2]), None
 
     # -- the fast path ModelSteer takes for state upkeep (same numbers as advance) ------------
     def point_codes(self, problem, points: np.ndarray, step_size: float) -> np.ndarray:
@@ -396,19 +393,7 @@ class NumpyStep:
 
     def patch_code(self, cells: np.ndarray) -> np.ndarray:
         """The CNN's code of one flattened patch (cached for 0/1 patches)."""
-        binary = cells != 0
-        key = np.packbits(binary).tobytes() if np.array_equal(binary, cells) else None
-        code = self._codes.get(key) if key is not None else None
-        if code is None:
-            n = self.patch
-            x = self._conv_relu_pool(cells.astype(np.float32), (n, n, 1), 0)
-            x = self._conv_relu_pool(x.reshape(-1), (*x.shape[:2], x.shape[2]), 1)
-            code = np.tanh(x.transpose(2, 0, 1).reshape(-1) @ self.fc[0] + self.fc[1])   # torch flattens (C, H, W)
-            if key is not None:
-                if len(self._codes) >= self.CODE_CACHE:
-                    self._codes.clear()
-                self._codes[key] = code
-        return code
+        return self.patch_codes(cells[None])[0]
 
     @staticmethod
     def _im2col(h: int, w: int, c: int) -> np.ndarray:
@@ -448,6 +433,7 @@ class NumpyStep:
         n = self.patch
         x = self._conv_relu_pool(cells, (n, n, 1), 0)                           # (m, h, w, 32)
         x = self._conv_relu_pool(x.reshape(len(x), -1), x.shape[1:], 1)         # (m, 3, 3, 64)
+        # torch flattens (C, H, W)
         return np.tanh(x.transpose(0, 3, 1, 2).reshape(len(x), -1) @ self.fc[0] + self.fc[1])
 
     def point_codes(self, point_obs: np.ndarray) -> np.ndarray:
@@ -475,18 +461,7 @@ class NumpyStep:
             gi = x @ w_ih + b_ih                                               # (L, P, 3H), r z biases folded
             h = state[:, i * n_h:(i + 1) * n_h]
             hs = out[:, :, i * n_h:(i + 1) * n_h]
-            if rows == 1:   # one row: 1-D arrays and in-place updates, fewer and cheaper calls
-                _recur_row(gi[:, 0], h[0], w_hh, b_hh, hs[:, 0], n_h)
-            else:
-                for t in range(n_steps):
-                    g = gi[t]
-                    gh = h @ w_hh                                               # (P, 3H)
-                    gh_n = gh[:, 2 * n_h:] + b_hh                               # halved
-                    tz = np.tanh(g[:, :2 * n_h] + gh[:, :2 * n_h])
-                    n = np.tanh(g[:, 2 * n_h:] + gh_n + tz[:, :n_h] * gh_n)
-                    d = h - n
-                    h = n + 0.5 * d + 0.5 * tz[:, n_h:] * d
-                    hs[t] = h
+            _recur(gi, h, w_hh, b_hh, hs, n_h)
             x = hs
         g = x @ self.head[0] + self.head[1]
         lo, hi = LOG_SD_RANGE
@@ -519,27 +494,27 @@ class NumpyStep:
         return out
 
 
-def _recur_row(gi: np.ndarray, h: np.ndarray, w_hh: np.ndarray, b_hh: np.ndarray, out: np.ndarray,
-               n_h: int) -> None:
-    """The recurrence of :meth:`NumpyStep.chain` for one row: input gates ``gi`` (L, 3H),
-    hidden ``h`` (H,) -> ``out`` (L, H), the same arithmetic in place."""
-    gh = np.empty(3 * n_h)
-    d = np.empty(n_h)
+def _recur(gi: np.ndarray, h: np.ndarray, w_hh: np.ndarray, b_hh: np.ndarray, out: np.ndarray,
+           n_h: int) -> None:
+    """The recurrent half of one layer of :meth:`NumpyStep.chain`, in place: input gates
+    ``gi`` (L, P, 3H), hidden ``h`` (P, H) -> ``out`` (L, P, H); ``h`` is not written."""
+    gh = np.empty((len(h), 3 * n_h))
+    d = np.empty((len(h), n_h))
     for t in range(len(gi)):
         g = gi[t]
         np.dot(h, w_hh, out=gh)
-        gh_n = gh[2 * n_h:]
-        gh_n += b_hh
-        tz = gh[:2 * n_h]
-        tz += g[:2 * n_h]
+        gh_n = gh[:, 2 * n_h:]
+        gh_n += b_hh                              # halved: r * gh_n = gh_n' (1 + t_r)
+        tz = gh[:, :2 * n_h]
+        tz += g[:, :2 * n_h]
         np.tanh(tz, out=tz)
         n = out[t]
-        np.multiply(tz[:n_h], gh_n, out=n)
+        np.multiply(tz[:, :n_h], gh_n, out=n)
         n += gh_n
-        n += g[2 * n_h:]
+        n += g[:, 2 * n_h:]
         np.tanh(n, out=n)
-        np.subtract(h, n, out=d)
-        z = tz[n_h:]
+        np.subtract(h, n, out=d)                  # h' = n + (1 + t_z) / 2 (h - n)
+        z = tz[:, n_h:]
         z += 1.0
         z *= d
         z *= 0.5

@@ -36,29 +36,6 @@ def _next_state(post: np.ndarray, total: np.ndarray, transition: np.ndarray) -> 
     return np.log(np.maximum((post / total) @ transition, 1e-300))
 
 
-class _NextStates:
-    """The (k, S) next states of scored candidates, each row computed when it is asked
-    for (the planner keeps one); any other use gets the whole array."""
-
-    def __init__(self, post: np.ndarray, total: np.ndarray, transition: np.ndarray) -> None:
-        self.post, self.total, self.transition = post, total, transition
-        self.shape = post.shape
-        self._all: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return len(self.post)
-
-    def __getitem__(self, i):
-        if isinstance(i, (int, np.integer)):
-            return _next_state(self.post[i], self.total[i], self.transition)
-        return self.__array__()[i]
-
-    def __array__(self, dtype=None, copy=None):
-        if self._all is None:
-            self._all = _next_state(self.post, self.total, self.transition)
-        return self._all if dtype is None else self._all.astype(dtype)
-
-
 class HMMSteering:
     """A Gaussian HMM that scores candidate steps (scikit-learn estimator contract)."""
 
@@ -92,8 +69,6 @@ class HMMSteering:
         post = np.exp(joint - m)                                     # unnormalised posterior
         total = post.sum(axis=-1, keepdims=True)
         log_p = (np.log(total) + m)[..., 0]                          # (k, [pairs])
-        if state.ndim == 1:   # the planner keeps one candidate's next state: compute it alone
-            return log_p, _NextStates(post, total, self._transition)
         return log_p, _next_state(post, total, self._transition)
 
     def advance(self, state, x_from, x_to, features):
