@@ -100,7 +100,8 @@ class Landmarks:
         self._diagonal = problem.world.diagonal
         self._entrance_local = self._entrance @ self._frame
         self._entrance_list, self._across_list = self._entrance.tolist(), self._frame[:, 1].tolist()
-        self._frames_step = None
+        # the frame as seen from either side of the axis: "across" points toward the axis
+        self._signed = (self._frame, self._frame * np.array([1.0, -1.0]))
         self._problem = problem
 
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
@@ -135,15 +136,8 @@ class Landmarks:
         if problem is not self._problem:
             self._prepare(problem)
         x = np.asarray(x_from, dtype=float)
-        if x.ndim == 1:
-            # the across component is measured toward the axis from x's side: one of two
-            # frames, each over the steering range
-            if step_size != self._frames_step:
-                self._frames_step = step_size
-                self._frames = (self._frame / step_size, self._frame * (np.array([1.0, -1.0]) / step_size))
-            e, a = self._entrance_list, self._across_list
-            side = (float(x[0]) - e[0]) * a[0] + (float(x[1]) - e[1]) * a[1]
-            return (_points(points) - x) @ self._frames[side >= 0]
+        if x.ndim == 1:   # the across component is measured toward the axis from x's side
+            return (_points(points) - x) @ (self._signed_frame(x) / step_size)
         step = (_points(points) - x) @ self._frame / step_size
         step[:, 1] *= np.where((x - self._entrance) @ self._frame[:, 1] < 0, 1.0, -1.0)
         return step
@@ -152,10 +146,12 @@ class Landmarks:
         if problem is not self._problem:
             self._prepare(problem)
         x = np.asarray(x_from, dtype=float)
-        s = np.array(steps, dtype=float, ndmin=2)
-        if (x - self._entrance) @ self._frame[:, 1] >= 0:
-            s[:, 1] = -s[:, 1]
-        return x + (s * step_size) @ self._frame.T
+        return x + (np.atleast_2d(steps) * step_size) @ self._signed_frame(x).T
+
+    def _signed_frame(self, x: np.ndarray) -> np.ndarray:
+        """The frame whose "across" axis points toward the passage's axis from x's side."""
+        e, a = self._entrance_list, self._across_list
+        return self._signed[(float(x[0]) - e[0]) * a[0] + (float(x[1]) - e[1]) * a[1] >= 0]
 
     def config(self) -> dict:
         return {"offsets": True} if self.offsets else {}
