@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import parallel, shipped, time_row, time_split
+from common import parallel, shipped, stopped_early, success_by_time, time_row, time_split
 
 import derrt
 from derrt.collision import make_checker
@@ -197,13 +197,11 @@ def sweep(runs: int, n_jobs: int, modes=("candidates",)) -> str:
         longer = [10_000] if planner == "RRT*" else [6000]   # past SWEEP_SECONDS for every setting
         rows = run_all([planner], runs, budgets + longer, "val", n_jobs, overrides)
         succ = float(np.isfinite(costs_at(rows, 2000)).mean())
-        in_time = np.mean([r["first_solution_time"] != "" and float(r["first_solution_time"]) <= SWEEP_SECONDS
-                           for r in rows])
+        in_time = success_by_time(rows, SWEEP_SECONDS).mean()
         vf = statistics.mean(float(r["valid@4000"]) for r in rows)
         label = "RRT*" if planner == "RRT*" else mode
-        short = sum(1 for r in rows if not r["solved"] and float(r["time_s"]) < SWEEP_SECONDS)
-        note = f" ({short} unsolved stopped early)" if short else ""
-        lines.append(f"| {label} | {k or '—'} | {w} | {100 * succ:.0f}% | {100 * in_time:.0f}%{note} | "
+        lines.append(f"| {label} | {k or '—'} | {w} | {100 * succ:.0f}% | "
+                     f"{100 * in_time:.0f}%{stopped_early(rows, SWEEP_SECONDS)} | "
                      f"{fmt(*mean_ci(costs_at(rows, 4000)))} | {vf:.3f} |")
         print(lines[-1], flush=True)
     return "\n".join(lines)

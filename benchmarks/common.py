@@ -53,6 +53,18 @@ def summary(x: np.ndarray, batches: int = 5) -> str:
     return f"{100 * p:.2f}% (±{100 * sd:.2f}; 95% CI {100 * lo:.1f}–{100 * hi:.1f})"
 
 
+def success_by_time(rows: list[dict], seconds: float) -> np.ndarray:
+    """Per run: whether its first solution came within ``seconds`` of wall-clock time."""
+    return np.array([r["first_solution_time"] != "" and float(r["first_solution_time"]) <= seconds for r in rows],
+                    dtype=float)
+
+
+def stopped_early(rows: list[dict], seconds: float) -> str:
+    """A note on the unsolved runs that ran out of samples before ``seconds`` (counted as failures)."""
+    n = sum(1 for r in rows if not r["solved"] and float(r["time_s"]) < seconds)
+    return f" ({n} unsolved stopped early)" if n else ""
+
+
 def time_row(stats) -> dict:
     """The timing fields of one run's :class:`derrt.Stats` for a CSV row."""
     return {"us_per_iteration": round(stats.time_s / stats.samples * 1e6, 2),

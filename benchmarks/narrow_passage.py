@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import parallel, shipped, summary, time_row, time_split
+from common import parallel, shipped, stopped_early, success_by_time, summary, time_row, time_split
 
 import derrt
 from derrt.envs import narrow_passage
@@ -72,11 +72,6 @@ def success_at(rows: list[dict], budget: int) -> np.ndarray:
                      for r in rows], dtype=float)
 
 
-def success_by_time(rows: list[dict], t: float) -> np.ndarray:
-    return np.array([r["first_solution_time"] != "" and float(r["first_solution_time"]) <= t for r in rows],
-                    dtype=float)
-
-
 def run_all(planners, runs: int, max_samples: int, split: str, n_jobs: int, overrides: dict | None = None) \
         -> list[dict]:
     return parallel(run_one, [(i, p, max_samples, split, overrides) for p in planners for i in range(runs)],
@@ -110,12 +105,6 @@ def heat_map(out: Path, instance: int, runs: int) -> None:
 SWEEP_SECONDS = 0.1
 
 
-def _short(rows: list[dict], seconds: float) -> str:
-    """A note on the unsolved runs that ran out of samples before ``seconds`` (counted as failures)."""
-    n = sum(1 for r in rows if not r["solved"] and float(r["time_s"]) < seconds)
-    return f" ({n} unsolved stopped early)" if n else ""
-
-
 def sweep(planner: str, runs: int, n_jobs: int, modes=("candidates",)) -> str:
     """Success on val at 600 samples and within SWEEP_SECONDS per (mode, k, classic weight);
     with the GRU also the direct-proposal mode (k does not apply to it). Runs go on to
@@ -127,12 +116,12 @@ def sweep(planner: str, runs: int, n_jobs: int, modes=("candidates",)) -> str:
     for mode, k, w in grid:
         rows = run_all([planner], runs, 1500, "val", n_jobs, {"k": k, "classic_weight": w, "mode": mode})
         lines.append(f"| {mode} | {k or '—'} | {w} | {summary(success_at(rows, 600))} | "
-                     f"{summary(success_by_time(rows, SWEEP_SECONDS))}{_short(rows, SWEEP_SECONDS)} | "
+                     f"{summary(success_by_time(rows, SWEEP_SECONDS))}{stopped_early(rows, SWEEP_SECONDS)} | "
                      f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
         print(lines[-1], flush=True)
     rows = run_all(["RRT*"], runs, RRT_SAMPLES, "val", n_jobs)
     lines.append(f"| RRT* | — | — | {summary(success_at(rows, 600))} | "
-                 f"{summary(success_by_time(rows, SWEEP_SECONDS))}{_short(rows, SWEEP_SECONDS)} | "
+                 f"{summary(success_by_time(rows, SWEEP_SECONDS))}{stopped_early(rows, SWEEP_SECONDS)} | "
                  f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
     return "\n".join(lines)
 
