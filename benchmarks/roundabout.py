@@ -23,9 +23,9 @@ weight) were chosen on the val split with 2 and 4 agents (``--sweep``), never on
     python benchmarks/roundabout.py --paired        # DeRRT* against RRT* per episode (reads the CSV)
     python benchmarks/roundabout.py --equal-time    # time split; RRT* given DeRRT*'s planning time
 
-Equal wall-clock time: RRT* replans with ``100 x r`` samples per step, r being DeRRT*'s
-planning time per step over RRT*'s at 100 samples, both measured on the same episodes
-in the same run (time per replanning grows about linearly with the samples).
+Equal wall-clock time: RRT* replans, with no sample limit, until DeRRT*'s mean loop time
+per replanning step at that agent count (measured in the same run) has passed
+(``simulate(time_limit_per_step=...)``).
 """
 
 from __future__ import annotations
@@ -157,11 +157,12 @@ def equal_time(runs: int, n_jobs: int) -> int:
              "the last two columns are measured.\n",
              "| planner | µs / iteration | × RRT* | steer µs / iteration | steer / RRT*'s iteration |",
              "|---|---:|---:|---:|---:|"]
-    rrt_it = 1e6 * sum(r["loop_time_s"] for r in of("RRT*")) / sum(r["samples"] for r in of("RRT*"))
+    def per_iteration(rs, field):
+        return 1e6 * sum(r[field] for r in rs) / sum(r["samples"] for r in rs)
+
+    rrt_it = per_iteration(of("RRT*"), "loop_time_s")
     for p in ("RRT*", *MODELS):
-        rs = of(p)
-        it = 1e6 * sum(r["loop_time_s"] for r in rs) / sum(r["samples"] for r in rs)
-        st = 1e6 * sum(r["steer_time_s"] for r in rs) / sum(r["samples"] for r in rs)
+        it, st = per_iteration(of(p), "loop_time_s"), per_iteration(of(p), "steer_time_s")
         lines.append(f"| {p} | {it:.0f} | {it / rrt_it:.2f} | {st:.0f} | {st / rrt_it:.2f} |")
     for p in MODELS:
         # (at least 1 ms: an episode may end before any planning loop runs)
