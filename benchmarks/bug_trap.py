@@ -40,25 +40,39 @@ from common import parallel, shipped, stopped_early, success_by_time, time_row, 
 import derrt
 from derrt.collision import make_checker
 from derrt.envs import bug_trap
+from derrt.models import load
 from derrt.steering import ModelSteer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 BUDGETS = [500, 1000, 1500, 2000, 2700, 3000, 4000, 5000, 6000, 8000, 10000]
-PLANNERS = ("RRT*", "DeRRT*/GRU")
+#: "(paper)": the paper-faithful model (one 21x21 patch, no goal), which reproduces the earlier
+#: figures; "DeRRT*/GRU" the shipped improvement (a coarse second patch and the goal's direction)
+MODELS = {"DeRRT*/GRU (paper)": "bug_trap_gru_paper", "DeRRT*/GRU": "bug_trap_gru"}
+PLANNERS = ("RRT*", *MODELS)
 #: DeRRT*'s budget whose wall-clock time RRT* gets in the equal-time comparison
 EQUAL_TIME_BUDGET = 4000
 
 
-def steer_for(planner: str, overrides: dict | None = None):
+_files: dict = {}
+
+
+def steer_for(planner: str, overrides: dict | None = None, model: str | None = None):
     """None for RRT*; else the shipped model's steer with its carried settings (``overrides``
-    replace some, for the val sweep)."""
-    return None if planner == "RRT*" else ModelSteer(shipped("bug_trap_gru"), **(overrides or {}))
+    replace some, for the val sweep); ``model`` names another shipped model or a model file."""
+    if planner == "RRT*":
+        return None
+    model = model or MODELS[planner]
+    if model.endswith(".npz"):
+        if model not in _files:
+            _files[model] = load(model)
+        return ModelSteer(_files[model], **(overrides or {}))
+    return ModelSteer(shipped(model), **(overrides or {}))
 
 
 def run_one(i: int, planner: str, budgets: list[int], split: str, overrides: dict | None = None,
-            scale: float = 1.0) -> dict:
+            scale: float = 1.0, model: str | None = None) -> dict:
     sc = bug_trap(split, i, scale=scale)
-    r = derrt.plan(sc.problem, steer=steer_for(planner, overrides), max_samples=budgets[-1], seed=i,
+    r = derrt.plan(sc.problem, steer=steer_for(planner, overrides, model), max_samples=budgets[-1], seed=i,
                    step_size=sc.step_size, checkpoints=budgets)
     s = r.stats
     row = {"planner": planner, "instance": i, "split": split, "scale": scale, "solved": int(r.solved),
@@ -82,9 +96,9 @@ def run_timed(i: int, split: str, seconds: float) -> dict:
 
 
 def run_all(planners, runs: int, budgets: list[int], split: str, n_jobs: int, overrides: dict | None = None,
-            scale: float = 1.0) -> list[dict]:
-    return parallel(run_one, [(i, p, budgets, split, overrides, scale) for p in planners for i in range(runs)],
-                    n_jobs, f"bug trap {split}")
+            scale: float = 1.0, model: str | None = None) -> list[dict]:
+    return parallel(run_one, [(i, p, budgets, split, overrides, scale, model) for p in planners
+                              for i in range(runs)], n_jobs, f"bug trap {split}")
 
 
 def costs_at(rows: list[dict], b: int) -> np.ndarray:
@@ -128,10 +142,16 @@ def figures(by: dict, budgets: list[int], out: Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11, 4))
+    fig = Figure(figsize=(11, 8))
     FigureCanvasAgg(fig)
-    ax1, ax2 = fig.subplots(1, 2)
+    (ax1, ax2), (ax3, ax4) = fig.subplots(2, 2)
+    longest = max(float(r["time_s"]) for rows in by.values() for r in rows)
+    seconds = np.linspace(0.0, longest, 200)
     for p, rows in by.items():
+        ax3.plot(budgets, [100 * np.isfinite(costs_at(rows, b)).mean() for b in budgets], marker="o", ms=3,
+                 label=p)
+        # a run that stopped unsolved before t counts as a failure at t (every run here has 10,000 samples)
+        ax4.plot(seconds, [100 * success_by_time(rows, t).mean() for t in seconds], label=p)
         m, h = zip(*(mean_ci(costs_at(rows, b)) for b in budgets))
         m, h = np.array(m), np.array(h)
         ax1.plot(budgets, m, marker="o", ms=3, label=p)
@@ -142,7 +162,10 @@ def figures(by: dict, budgets: list[int], out: Path) -> None:
         ax2.fill_between(budgets, vm - vh, vm + vh, alpha=0.25)
     ax1.set(xlabel="samples", ylabel="solution length (solved runs)", title="Bug trap: length, 95% CI")
     ax2.set(xlabel="samples", ylabel="valid moves / moves", title="Proportion of valid moves, 95% CI", ylim=(0, 1))
-    for ax in (ax1, ax2):
+    ax3.set(xlabel="samples", ylabel="solved (%)", title="Success against samples", ylim=(0, 100))
+    ax4.set(xlabel="wall-clock time (s)", ylabel="solved (%)", title="Success against wall-clock time",
+            ylim=(0, 100))
+    for ax in (ax1, ax2, ax3, ax4):
         ax.grid(alpha=0.3)
         ax.legend()
     fig.tight_layout()
@@ -153,10 +176,10 @@ def heat_map(out: Path, instance: int, runs: int, samples: int) -> None:
     from derrt.viz import draw_world, new_figure
 
     sc = bug_trap("test", instance)
-    fig = new_figure(sc.problem, width=12)
-    fig.set_size_inches(12, 6.4)
+    fig = new_figure(sc.problem, width=6 * len(PLANNERS))
+    fig.set_size_inches(6 * len(PLANNERS), 6.4)
     for j, planner in enumerate(PLANNERS):
-        ax = fig.add_subplot(1, 2, j + 1)
+        ax = fig.add_subplot(1, len(PLANNERS), j + 1)
         pts = np.concatenate([derrt.plan(sc.problem, steer=steer_for(planner), max_samples=samples,
                                          seed=seed, step_size=sc.step_size).tree.nodes for seed in range(runs)])
         (x0, x1), (y0, y1) = sc.problem.world.bounds
@@ -175,27 +198,28 @@ def time_split_table(runs: int, samples: int) -> str:
     nodes = {p: statistics.mean(r["nodes"] for r in rs) for p, rs in rows.items()}
     return "\n".join([f"{runs} val runs x {samples} samples per planner, one process; medians.\n",
                       *time_split(rows),
-                      f"\nTree nodes at the end (mean): RRT* {nodes['RRT*']:.0f}, "
-                      f"DeRRT*/GRU {nodes['DeRRT*/GRU']:.0f}."])
+                      "\nTree nodes at the end (mean): "
+                      + ", ".join(f"{p} {n:.0f}" for p, n in nodes.items()) + "."])
 
 
 #: The sweep's equal wall-clock budget: success within this time, beside success at 2,000 samples.
 SWEEP_SECONDS = 0.5
 
 
-def sweep(runs: int, n_jobs: int, modes=("candidates",)) -> str:
-    """Per (mode, k, classic weight) on val: success at 2,000 samples and within
+def sweep(runs: int, n_jobs: int, modes=("candidates",), model: str = "bug_trap_gru", ks=(10, 20, 40, 80),
+          weights=(0.0, 0.2, 0.5), rrt: bool = True) -> str:
+    """Per (mode, k, classic weight) of ``model`` on val: success at 2,000 samples and within
     SWEEP_SECONDS (runs go on to 6,000 samples, RRT*'s to 10,000), length and valid moves
     at 4,000 samples."""
     budgets = [2000, 4000]
     lines = [f"| mode | k | classic weight | val success @2000 | val success within {SWEEP_SECONDS} s | "
              "val length @4000 (solved) | valid moves @4000 |", "|---|---:|---:|---:|---:|---:|---:|"]
-    configs = [("candidates", k, w) for k in (10, 20, 40, 80) for w in (0.0, 0.2, 0.5) if "candidates" in modes] \
-        + [("proposal", None, w) for w in (0.0, 0.2, 0.5) if "proposal" in modes]
-    for (mode, k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [(("—", "—", "—"), "RRT*")]:
+    configs = [("candidates", k, w) for k in ks for w in weights if "candidates" in modes] \
+        + [("proposal", None, w) for w in weights if "proposal" in modes]
+    for (mode, k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [(("—", "—", "—"), "RRT*")] * rrt:
         overrides = None if planner == "RRT*" else {"k": k, "classic_weight": w, "mode": mode}
         longer = [10_000] if planner == "RRT*" else [6000]   # past SWEEP_SECONDS for every setting
-        rows = run_all([planner], runs, budgets + longer, "val", n_jobs, overrides)
+        rows = run_all([planner], runs, budgets + longer, "val", n_jobs, overrides, model=model)
         succ = float(np.isfinite(costs_at(rows, 2000)).mean())
         in_time = success_by_time(rows, SWEEP_SECONDS).mean()
         vf = statistics.mean(float(r["valid@4000"]) for r in rows)
@@ -207,23 +231,23 @@ def sweep(runs: int, n_jobs: int, modes=("candidates",)) -> str:
     return "\n".join(lines)
 
 
-def equal_time(by: dict, budget: int, n_jobs: int) -> list[str]:
-    """RRT* given, on each instance, the time DeRRT*/GRU took for ``budget`` samples there."""
-    de = by["DeRRT*/GRU"]
+def equal_time(by: dict, budget: int, n_jobs: int, planner: str) -> list[str]:
+    """RRT* given, on each instance, the time ``planner`` took for ``budget`` samples there."""
+    de = by[planner]
     timed = parallel(run_timed, [(int(r["instance"]), r["split"], float(r[f"time@{budget}"])) for r in de],
                      n_jobs, "RRT* at equal time")
     d_cost = costs_at(de, budget)
     r_cost = np.array([t["cost"] for t in timed])
     both = np.isfinite(d_cost) & np.isfinite(r_cost)
     samples = statistics.median(t["samples"] for t in timed)
-    return [f"\n### Equal wall-clock time: RRT* given DeRRT*/GRU's time for {budget} samples, per instance\n",
+    return [f"\n### Equal wall-clock time: RRT* given {planner}'s time for {budget} samples, per instance\n",
             f"Median time {1e3 * statistics.median(float(r[f'time@{budget}']) for r in de):.0f} ms; RRT* ran "
             f"{samples:.0f} samples in it (median).\n",
             "| planner | solved | length (solved) | both solved | DeRRT* − RRT* length (paired) |",
             "|---|---:|---:|---:|---:|",
             f"| RRT* (equal time) | {int(np.isfinite(r_cost).sum())} of {len(de)} | {fmt(*mean_ci(r_cost))} | "
             f"{int(both.sum())} | {fmt(*mean_ci(d_cost[both] - r_cost[both]))} |",
-            f"| DeRRT*/GRU @{budget} | {int(np.isfinite(d_cost).sum())} of {len(de)} | {fmt(*mean_ci(d_cost))} | "
+            f"| {planner} @{budget} | {int(np.isfinite(d_cost).sum())} of {len(de)} | {fmt(*mean_ci(d_cost))} | "
             "| |"]
 
 
@@ -235,7 +259,13 @@ def main() -> int:
     ap.add_argument("--sweep", action="store_true", help="sweep k and the classic weight on the val split")
     ap.add_argument("--modes", default="candidates",
                     help="steer modes the sweep covers (comma-separated: candidates,proposal)")
+    ap.add_argument("--model", default="bug_trap_gru",
+                    help="--sweep: the shipped model or model file (.npz) to sweep (default bug_trap_gru)")
+    ap.add_argument("--ks", default="10,20,40,80", help="--sweep: the candidate counts (comma-separated)")
+    ap.add_argument("--weights", default="0,0.2,0.5", help="--sweep: the classic weights (comma-separated)")
+    ap.add_argument("--no-rrt", action="store_true", help="--sweep: leave out the RRT* row")
     ap.add_argument("--time-split", action="store_true", help="where DeRRT*/GRU's time per iteration goes")
+    ap.add_argument("--replot", action="store_true", help="redraw bug_trap_length.png from bug_trap.csv")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
     suffix = "_quick" if args.quick else ""
@@ -246,57 +276,76 @@ def main() -> int:
         (RESULTS / f"bug_trap_time{suffix}.md").write_text(text + "\n")
         print(text)
         return 0
+    if args.replot:
+        with open(RESULTS / f"bug_trap{suffix}.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        by = {p: sorted((r for r in rows if r["planner"] == p), key=lambda r: int(r["instance"]))
+              for p in PLANNERS}
+        budgets = sorted(int(k[5:]) for k in rows[0] if k.startswith("cost@"))
+        figures(by, budgets, RESULTS / f"bug_trap_length{suffix}.png")
+        return 0
     if args.sweep:
-        table = sweep(10 if args.quick else 60, args.jobs, tuple(args.modes.split(",")))
-        text = "## DeRRT*/GRU settings on the bug trap's val split\n\n" + table
-        (RESULTS / f"bug_trap_sweep{suffix}.md").write_text(text + "\n")
+        table = sweep(10 if args.quick else 60, args.jobs, tuple(args.modes.split(",")), args.model,
+                      tuple(int(k) for k in args.ks.split(",")), tuple(float(w) for w in args.weights.split(",")),
+                      not args.no_rrt)
+        text = f"## DeRRT*/GRU ({args.model}) settings on the bug trap's val split\n\n" + table
+        name = "" if args.model == "bug_trap_gru" else "_" + Path(args.model).stem
+        (RESULTS / f"bug_trap_sweep{name}{suffix}.md").write_text(text + "\n")
         print(text)
         return 0
     t0 = time.perf_counter()
     runs = 8 if args.quick else args.runs
     budgets = [b for b in BUDGETS if b <= 3000] if args.quick else BUDGETS
-    s = shipped("bug_trap_gru").steering_
     rows = run_all(PLANNERS, runs, budgets, "test", args.jobs)
-    # keyed and sorted by instance, so the two planners' lists pair up run for run
+    # keyed and sorted by instance, so the planners' lists pair up run for run
     by = {p: sorted((r for r in rows if r["planner"] == p), key=lambda r: r["instance"]) for p in PLANNERS}
-    assert [r["instance"] for r in by["RRT*"]] == [r["instance"] for r in by["DeRRT*/GRU"]]
+    assert all([r["instance"] for r in by["RRT*"]] == [r["instance"] for r in by[p]] for p in MODELS)
     with open(RESULTS / f"bug_trap{suffix}.csv", "w", newline="") as f:
         wr = csv.DictWriter(f, fieldnames=list(rows[0]))
         wr.writeheader()
         wr.writerows(rows)
     cmd = "python benchmarks/bug_trap.py" + (" --quick" if args.quick else "")
+    settings = "; ".join(f"{p}: k = {s.k}, classic weight = {s.classic_weight}, mode {s.mode}"
+                         for p, s in ((p, shipped(MODELS[p]).steering_) for p in MODELS))
     md = [f"## Bug trap: {runs} test instances per planner, {budgets[-1]} samples each\n",
-          f"Command: `{cmd}` (DeRRT*/GRU with its carried settings: k = {s.k}, classic weight = "
-          f"{s.classic_weight}, mode {s.mode}). Length: mean over the runs "
-          "solved by then ± the 95% t-interval's half-width.\n",
+          f"Command: `{cmd}` (carried settings: {settings}). Length: mean over the runs "
+          "solved by then ± the 95% t-interval's half-width; paired: over the instances both "
+          "planners have solved, DeRRT*'s length minus RRT*'s.\n",
           "| samples | " + " | ".join(f"{p} solved | {p} length" for p in PLANNERS)
-          + " | both solved | DeRRT* − RRT* length (paired) | " + " | ".join(f"{p} valid moves" for p in PLANNERS)
-          + " |", "|---:|" + "---:|" * (2 * len(PLANNERS) + 2 + len(PLANNERS))]
+          + " | " + " | ".join(f"{p} − RRT* (paired; both solved)" for p in MODELS) + " | "
+          + " | ".join(f"{p} valid moves" for p in PLANNERS) + " |",
+          "|---:|" + "---:|" * (3 * len(PLANNERS) + len(MODELS))]
     for b in budgets:
         c = {p: costs_at(by[p], b) for p in PLANNERS}
-        both = np.isfinite(c["RRT*"]) & np.isfinite(c["DeRRT*/GRU"])
         cells = []
         for p in PLANNERS:
             cells += [f"{100 * np.isfinite(c[p]).mean():.0f}%", fmt(*mean_ci(c[p]))]
-        cells += [str(int(both.sum())), fmt(*mean_ci(c["DeRRT*/GRU"][both] - c["RRT*"][both]))]
+        for p in MODELS:
+            both = np.isfinite(c["RRT*"]) & np.isfinite(c[p])
+            cells.append(f"{fmt(*mean_ci(c[p][both] - c['RRT*'][both]))} ({int(both.sum())})")
         cells += [fmt(*mean_ci(np.array([float(r[f"valid@{b}"]) for r in by[p]]))) for p in PLANNERS]
         md.append(f"| {b} | " + " | ".join(cells) + " |")
     if not args.quick:
         rrt8000 = costs_at(by["RRT*"], 8000)
         solved = np.isfinite(rrt8000)
         target = float(rrt8000[solved].mean())
-        hit = [b for b in budgets if np.isfinite(costs_at(by["DeRRT*/GRU"], b)[solved]).all()
-               and costs_at(by["DeRRT*/GRU"], b)[solved].mean() <= target]
         md.append(f"\nRRT* at 8,000 samples solved {int(solved.sum())} of {runs} instances, mean length "
-                  f"{target:.2f}. On those instances DeRRT*/GRU has solved all of them with a mean length at most "
-                  f"that from {hit[0] if hit else 'none of the budgets up to ' + str(budgets[-1])} samples on.")
-        for b in (2700, 4000, 8000):
-            d = costs_at(by["DeRRT*/GRU"], b)[solved]
-            md.append(f"- DeRRT*/GRU at {b} on those instances: {np.isfinite(d).sum()} solved, "
-                      f"mean length {fmt(*mean_ci(d))} (solved ones).")
+                  f"{target:.2f}.")
+        for p in MODELS:
+            hit = [b for b in budgets if np.isfinite(costs_at(by[p], b)[solved]).all()
+                   and costs_at(by[p], b)[solved].mean() <= target]
+            md.append(f"\nOn those instances {p} has solved all of them with a mean length at most that from "
+                      f"{hit[0] if hit else 'none of the budgets up to ' + str(budgets[-1])} samples on.")
+            for b in (2700, 4000, 8000):
+                d = costs_at(by[p], b)[solved]
+                r8 = rrt8000[solved][np.isfinite(d)]
+                md.append(f"- {p} at {b} on those instances: {np.isfinite(d).sum()} solved, mean length "
+                          f"{fmt(*mean_ci(d))} (solved ones; RRT*@8000 on the same ones {fmt(*mean_ci(r8))}; "
+                          f"paired difference {fmt(*mean_ci(d[np.isfinite(d)] - r8))}).")
     md += [f"\nTime per iteration, per valid move and in the steer over the {budgets[-1]}-sample runs "
            "(medians, this run):\n", *time_split(by)]
-    md += equal_time(by, min(EQUAL_TIME_BUDGET, budgets[-1]), args.jobs)
+    for p in MODELS:
+        md += equal_time(by, min(EQUAL_TIME_BUDGET, budgets[-1]), args.jobs, p)
     leaks, pairs = leaked_traces(runs)
     md.append("\nTraining traces that solve a test map (start within a step, end in the goal, collision-free): "
               + (f"{leaks} of {pairs} pairs." if leaks >= 0 else "not checked (no saved traces)."))

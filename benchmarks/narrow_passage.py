@@ -17,6 +17,8 @@ Protocol (docs/benchmarks.md has the figures):
     python benchmarks/narrow_passage.py            # 500 runs (several minutes)
     python benchmarks/narrow_passage.py --quick    # 60 runs, about a minute
     python benchmarks/narrow_passage.py --sweep gru   # k and classic-weight sweep on the val split
+    python benchmarks/narrow_passage.py --sweep hmm-states --traces traces.npz   # the HMM's size, on val
+    python benchmarks/narrow_passage.py --generalise  # passage families no model was tuned on
 """
 
 from __future__ import annotations
@@ -33,19 +35,42 @@ from common import parallel, shipped, stopped_early, success_by_time, summary, t
 
 import derrt
 from derrt.envs import narrow_passage
+from derrt.envs.narrow_passage import PassageSpec
+from derrt.models import load
+from derrt.problem import Problem
 from derrt.steering import ModelSteer
 
 RESULTS = Path(__file__).resolve().parent / "results"
 BUDGETS = [100, 200, 400, 600, 1000, 2000]
 RRT_SAMPLES = 8000   # RRT* iterations per run: enough to outlast DeRRT*'s time for 600 samples
-PAPER = {"RRT*": "3.83% (±1.68)", "DeRRT*/HMM": "24.02% (±3.74)", "DeRRT*/GRU": "47.67% (±4.38)"}
-MODELS = {"DeRRT*/HMM": "narrow_passage_hmm", "DeRRT*/GRU": "narrow_passage_gru"}
+PAPER = {"RRT*": "3.83% (±1.68)", "DeRRT*/HMM (paper)": "24.02% (±3.74)", "DeRRT*/HMM": "24.02% (±3.74)",
+         "DeRRT*/GRU": "47.67% (±4.38)"}
+#: "(paper)": the paper-faithful configuration (3 states, one EM start), which reproduces the
+#: earlier Table I exactly; "DeRRT*/HMM" is the shipped improvement (docs/benchmarks.md)
+MODELS = {"DeRRT*/HMM (paper)": "narrow_passage_hmm_paper", "DeRRT*/HMM": "narrow_passage_hmm",
+          "DeRRT*/GRU": "narrow_passage_gru"}
+#: Passage families no model was tuned on, for --generalise: (spec, robot radius). All on the
+#: val seed stream; each changes one thing about the test distribution.
+FAMILIES = {
+    "shorter, wider (40x30, width 0.3-0.5, length 12-24)":
+        (PassageSpec(40.0, 30.0, (0.3, 0.5), (12.0, 24.0)), 0.0),
+    "longer (80x30, length 45-60)": (PassageSpec(80.0, 30.0, (0.2, 0.35), (45.0, 60.0)), 0.0),
+    "taller map (60x60)": (PassageSpec(60.0, 60.0, (0.2, 0.35), (26.0, 40.0)), 0.0),
+    "disc robot (radius 0.1, width 0.4-0.55)": (PassageSpec(60.0, 30.0, (0.4, 0.55), (26.0, 40.0)), 0.1),
+}
+_files: dict = {}
 
 
-def steer_for(planner: str, overrides: dict | None = None):
+def steer_for(planner: str, overrides: dict | None = None, model_file: str | None = None):
     """None for RRT*; else the shipped model's steer with its carried settings (``overrides``
-    replace some, for the val sweeps)."""
-    return None if planner == "RRT*" else ModelSteer(shipped(MODELS[planner]), **(overrides or {}))
+    replace some, for the val sweeps); ``model_file`` plans with that saved model instead."""
+    if planner == "RRT*":
+        return None
+    if model_file is None:
+        return ModelSteer(shipped(MODELS[planner]), **(overrides or {}))
+    if model_file not in _files:
+        _files[model_file] = load(model_file)
+    return ModelSteer(_files[model_file], **(overrides or {}))
 
 
 def carried(planner: str) -> str:
@@ -53,10 +78,15 @@ def carried(planner: str) -> str:
     return f"k = {s.k}, classic weight = {s.classic_weight}, mode {s.mode}"
 
 
-def run_one(i: int, planner: str, max_samples: int, split: str, overrides: dict | None = None) -> dict:
-    sc = narrow_passage(split, i)
-    steer = steer_for(planner, overrides)
-    r = derrt.plan(sc.problem, steer=steer, max_samples=max_samples, seed=i, step_size=sc.step_size)
+def run_one(i: int, planner: str, max_samples: int, split: str, overrides: dict | None = None,
+            model_file: str | None = None, family: str | None = None) -> dict:
+    spec, radius = FAMILIES[family] if family else (None, 0.0)
+    sc = narrow_passage(split, i, spec=spec)
+    problem = sc.problem if not radius else Problem(
+        sc.problem.world, sc.problem.start, sc.problem.goal, goal_radius=sc.problem.goal_radius,
+        robot_radius=radius, landmarks=sc.problem.landmarks)
+    steer = steer_for(planner, overrides, model_file)
+    r = derrt.plan(problem, steer=steer, max_samples=max_samples, seed=i, step_size=sc.step_size)
     s = r.stats
     return {"planner": planner, "instance": i, "split": split, "solved": int(r.solved),
             "first_solution_sample": "" if s.first_solution_sample is None else s.first_solution_sample,
@@ -72,10 +102,10 @@ def success_at(rows: list[dict], budget: int) -> np.ndarray:
                      for r in rows], dtype=float)
 
 
-def run_all(planners, runs: int, max_samples: int, split: str, n_jobs: int, overrides: dict | None = None) \
-        -> list[dict]:
-    return parallel(run_one, [(i, p, max_samples, split, overrides) for p in planners for i in range(runs)],
-                    n_jobs, f"narrow passage {split}")
+def run_all(planners, runs: int, max_samples: int, split: str, n_jobs: int, overrides: dict | None = None,
+            model_file: str | None = None, family: str | None = None) -> list[dict]:
+    return parallel(run_one, [(i, p, max_samples, split, overrides, model_file, family)
+                              for p in planners for i in range(runs)], n_jobs, f"narrow passage {split}")
 
 
 def heat_map(out: Path, instance: int, runs: int) -> None:
@@ -126,22 +156,105 @@ def sweep(planner: str, runs: int, n_jobs: int, modes=("candidates",)) -> str:
     return "\n".join(lines)
 
 
+#: The HMM sizes --sweep hmm-states compares, each the best of HMM_STARTS EM starts.
+HMM_STATES = (3, 4, 5, 6, 8)
+HMM_STARTS = 10
+
+
+def training_traces(path: Path | None):
+    """The narrow-passage HMM recipe's training traces (train split only): loaded from
+    ``path`` if it exists, else collected as ``derrt train narrow_passage_hmm`` does (and
+    saved to ``path`` when given)."""
+    from derrt.models.training import RECIPES
+    from derrt.traces import TraceSet, collect_traces
+
+    if path is not None and path.exists():
+        traces = TraceSet.load(path)
+        if traces.env != "narrow_passage" or traces.split != "train":
+            raise SystemExit(f"{path} holds {traces.env}/{traces.split} traces, not narrow_passage/train")
+        return traces
+    r = RECIPES["narrow_passage_hmm"]
+    traces = collect_traces(r.env, r.n_traces, split="train", samples=r.samples, seed=0)
+    if path is not None:
+        traces.save(path)
+    return traces
+
+
+def states_sweep(runs: int, n_jobs: int, traces_path: Path | None) -> str:
+    """The HMM's number of hidden states on the val split, at k = 80 and classic weight 0.2
+    (the paper-faithful model's settings); each size is the best of HMM_STARTS EM starts by
+    the training log-likelihood."""
+    import tempfile
+
+    from derrt.models import HMMSteering
+
+    traces = training_traces(traces_path)
+    lines = [f"| states | EM starts | training log-likelihood | val success @600 | val success within "
+             f"{1e3 * SWEEP_SECONDS:.0f} ms | µs/iteration |", "|---:|---:|---:|---:|---:|---:|"]
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in HMM_STATES:
+            model = HMMSteering(n, n_init=HMM_STARTS, seed=0).fit(traces)
+            path = str(Path(tmp) / f"hmm_{n}.npz")
+            model.save(path)
+            rows = run_all(["DeRRT*/HMM"], runs, 1500, "val", n_jobs, {"k": 80, "classic_weight": 0.2}, path)
+            lines.append(f"| {n} | {HMM_STARTS} | {model.monitor_.history[-1]:.1f} | "
+                         f"{summary(success_at(rows, 600))} | {summary(success_by_time(rows, SWEEP_SECONDS))}"
+                         f"{stopped_early(rows, SWEEP_SECONDS)} | "
+                         f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
+def generalise(runs: int, n_jobs: int) -> str:
+    """Every planner, with its carried settings, on passage families none was tuned on
+    (FAMILIES, val seeds): success at 600 samples and within SWEEP_SECONDS."""
+    lines = [f"| passages | planner | success @600 | success within {1e3 * SWEEP_SECONDS:.0f} ms | "
+             "µs/iteration |", "|---|---|---:|---:|---:|"]
+    for family in FAMILIES:
+        for p in ("RRT*", *MODELS):
+            rows = run_all([p], runs, 3000 if p == "RRT*" else 1500, "val", n_jobs, family=family)
+            lines.append(f"| {family} | {p} | {summary(success_at(rows, 600))} | "
+                         f"{summary(success_by_time(rows, SWEEP_SECONDS))}{stopped_early(rows, SWEEP_SECONDS)} | "
+                         f"{statistics.median(r['us_per_iteration'] for r in rows):.0f} |")
+            print(lines[-1], flush=True)
+    return "\n".join(lines)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="60 runs")
     ap.add_argument("--runs", type=int, default=500)
     ap.add_argument("--jobs", type=int, default=-1)
-    ap.add_argument("--sweep", choices=("hmm", "gru"), help="sweep k and the weight of one model on the val split")
+    ap.add_argument("--sweep", choices=("hmm", "hmm-paper", "gru", "hmm-states"),
+                    help="on the val split: sweep k and the weight of one shipped model, or (hmm-states) "
+                         "the HMM's number of states")
     ap.add_argument("--modes", default="candidates",
                     help="steer modes the sweep covers (comma-separated: candidates,proposal; GRU only)")
+    ap.add_argument("--traces", type=Path, default=None,
+                    help="hmm-states: the training traces (.npz), collected and saved there if missing")
+    ap.add_argument("--generalise", action="store_true",
+                    help="every planner on passage families it was not tuned on (val seeds)")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
+    quick = "_quick" if args.quick else ""
+    if args.sweep == "hmm-states":
+        text = "## DeRRT*/HMM: the number of states on the val split (k = 80, classic weight 0.2)\n\n" + \
+            states_sweep(60 if args.quick else 200, args.jobs, args.traces)
+        (RESULTS / f"narrow_passage_sweep_hmm_states{quick}.md").write_text(text + "\n")
+        print(text)
+        return 0
     if args.sweep:
-        planner = f"DeRRT*/{args.sweep.upper()}"
+        planner = {"hmm": "DeRRT*/HMM", "hmm-paper": "DeRRT*/HMM (paper)", "gru": "DeRRT*/GRU"}[args.sweep]
         table = sweep(planner, 60 if args.quick else 200, args.jobs, tuple(args.modes.split(",")))
         text = f"## {planner} settings on the val split (600 samples)\n\n" + table
-        name = "narrow_passage_sweep" + ("" if args.sweep == "hmm" else "_gru") + ("_quick" if args.quick else "")
+        name = "narrow_passage_sweep" + {"hmm": "", "hmm-paper": "_hmm_paper", "gru": "_gru"}[args.sweep] + quick
         (RESULTS / f"{name}.md").write_text(text + "\n")
+        print(text)
+        return 0
+    if args.generalise:
+        text = ("## Passages no model was tuned on (val seeds; carried settings)\n\n"
+                + generalise(30 if args.quick else 100, args.jobs))
+        (RESULTS / f"narrow_passage_generalise{quick}.md").write_text(text + "\n")
         print(text)
         return 0
     runs = 60 if args.quick else args.runs

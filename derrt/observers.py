@@ -166,12 +166,21 @@ class LocalPatch:
     occupied) centred on the cell holding ``p``, row-major with row 0 at the lower y.
     It sees nothing but the map and the path, so a model trained on it plans in any
     world drawn at the same scale. The raster is computed once per problem.
+
+    Two optional additions (departures from the paper's model, which sees one patch):
+
+    - ``coarse=c``: a second ``size x size`` patch of cells ``c`` times larger (a
+      coarse cell is occupied if any of its fine cells is), centred on the coarse cell
+      holding ``p``: it shows walls and openings ``c`` times farther away (``coarse_*``
+      features, after the fine cells; the CNN reads the two as channels);
+    - ``goal=True``: the way from ``p`` to the goal's centre in steering ranges, squashed
+      to the unit disc when farther than one range (``goal_x``, ``goal_y``, last).
     """
 
     name = "local_patch"
     point_features = True
 
-    def __init__(self, size: int = 21, resolution: float = 1.0) -> None:
+    def __init__(self, size: int = 21, resolution: float = 1.0, coarse: int = 0, goal: bool = False) -> None:
         from . import _validate
 
         self.size = _validate.integer("size", size, minimum=1)
@@ -179,33 +188,71 @@ class LocalPatch:
             raise InvalidInputError(f"size must be odd (the patch has a centre cell) and at least 11 "
                                     f"(the CNN pools it twice), got {size}")
         self.resolution = _validate.real("resolution", resolution, minimum=0.0, strict=True)
-        self.feature_names = ("step_x", "step_y") + tuple(
-            f"cell_{r}_{c}" for r in range(self.size) for c in range(self.size))
+        self.coarse = _validate.integer("coarse", coarse, minimum=0)
+        if self.coarse == 1:
+            raise InvalidInputError("coarse must be 0 (no coarse patch) or at least 2 (cells that many "
+                                    "times larger), got 1")
+        if not isinstance(goal, bool):
+            raise InvalidInputError(f"goal must be True or False, got {goal!r}")
+        self.goal = goal
+        cells = [(prefix, r, c) for prefix in ("cell", "coarse")[:self.channels]
+                 for r in range(self.size) for c in range(self.size)]
+        self.feature_names = ("step_x", "step_y") + tuple(f"{p}_{r}_{c}" for p, r, c in cells) + \
+            (("goal_x", "goal_y") if goal else ())
         self._problem: Problem | None = None
+
+    @property
+    def channels(self) -> int:
+        """How many rasters the patch stacks (the CNN's input channels)."""
+        return 2 if self.coarse else 1
+
+    @property
+    def patch_features(self) -> int:
+        """How many features after the step are raster cells (the rest are the goal's)."""
+        return self.channels * self.size * self.size
 
     def _prepare(self, problem: Problem) -> None:
         half = self.size // 2
-        grid = problem.world.occupancy(self.resolution).astype(np.float32)
-        padded = np.pad(grid, half, constant_values=1.0)
-        self._windows = np.lib.stride_tricks.sliding_window_view(padded, (self.size, self.size))
-        self._shape = np.array(grid.shape[::-1]) - 1          # largest (column, row) index
+        grid = problem.world.occupancy(self.resolution)
+        self._levels = [self._level(grid.astype(np.float32), self.resolution, half)]
+        if self.coarse:
+            c = self.coarse
+            ny, nx = -(-grid.shape[0] // c), -(-grid.shape[1] // c)
+            full = np.ones((ny * c, nx * c), dtype=bool)        # beyond the map counts as occupied
+            full[:grid.shape[0], :grid.shape[1]] = grid
+            coarse = full.reshape(ny, c, nx, c).any(axis=(1, 3)).astype(np.float32)
+            self._levels.append(self._level(coarse, self.resolution * c, half))
         self._low = problem.world.low
+        self._goal = problem.goal
         self._problem = problem
 
+    @staticmethod
+    def _level(grid: np.ndarray, resolution: float, half: int) -> tuple:
+        padded = np.pad(grid, half, constant_values=1.0)
+        windows = np.lib.stride_tricks.sliding_window_view(padded, (2 * half + 1, 2 * half + 1))
+        return windows, np.array(grid.shape[::-1]) - 1, resolution     # largest (column, row) index
+
     def patches(self, problem: Problem, points: np.ndarray) -> np.ndarray:
-        """(m, size, size) occupancy around each point."""
+        """(m, size, size) occupancy around each point; with ``coarse``, (m, 2, size, size)."""
         if problem is not self._problem:
             self._prepare(problem)
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        cell = np.clip(np.floor((p - self._low) / self.resolution).astype(int), 0, self._shape)
-        return self._windows[cell[:, 1], cell[:, 0]]
+        out = []
+        for windows, shape, resolution in self._levels:
+            cell = np.clip(np.floor((p - self._low) / resolution).astype(int), 0, shape)
+            out.append(windows[cell[:, 1], cell[:, 0]])
+        return out[0] if len(out) == 1 else np.stack(out, axis=1)
 
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
                 step_size: float) -> np.ndarray:
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        out = np.empty((len(p), 2 + self.size * self.size), dtype=float)
+        out = np.empty((len(p), len(self.feature_names)), dtype=float)
         out[:, :2] = (p - x_from) / step_size
-        out[:, 2:] = self.patches(problem, p).reshape(len(p), -1)
+        n = 2 + self.patch_features
+        out[:, 2:n] = self.patches(problem, p).reshape(len(p), -1)
+        if self.goal:
+            g = (self._goal - p) / step_size
+            out[:, n:] = g / np.maximum(1.0, np.hypot(g[:, 0], g[:, 1]))[:, None]
         return out
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
@@ -215,7 +262,8 @@ class LocalPatch:
         return np.asarray(x_from, dtype=float) + np.atleast_2d(steps) * step_size
 
     def config(self) -> dict:
-        return {"size": self.size, "resolution": self.resolution}
+        extra = ({"coarse": self.coarse} if self.coarse else {}) | ({"goal": True} if self.goal else {})
+        return {"size": self.size, "resolution": self.resolution} | extra
 
 
 class Agents:

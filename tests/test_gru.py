@@ -210,19 +210,21 @@ def test_unfitted_gru_says_so():
         GRUSteering().initial_state(narrow_passage("test", 0).problem)
 
 
-@pytest.mark.parametrize("patch", [None, 21])
-def test_numpy_step_equals_the_torch_net(patch):
+@pytest.mark.parametrize("patch, channels, extra", [(None, 1, 0), (21, 1, 0), (21, 2, 2)])
+def test_numpy_step_equals_the_torch_net(patch, channels, extra):
+    """Also with a coarse second channel and the goal's two features after the patches."""
     from derrt.models.gru import NumpyStep
 
     torch.manual_seed(0)
-    n_features = 2 + 441 if patch else 10
-    net = StepNet(n_features, hidden=32, layers=2, embed=32, patch=patch).eval()
+    cells = channels * 441 if patch else 0
+    n_features = 2 + cells + extra if patch else 10
+    net = StepNet(n_features, hidden=32, layers=2, embed=32, patch=patch, channels=channels).eval()
     step = NumpyStep(net)
     rng = np.random.default_rng(1)
     obs = rng.normal(size=(6, n_features))
     if patch:
-        obs[:, 2:] = rng.random((6, 441)) < 0.3
-        obs[3, 2:] = obs[1, 2:]                   # a repeated patch comes from the cache
+        obs[:, 2:2 + cells] = rng.random((6, cells)) < 0.3
+        obs[3, 2:2 + cells] = obs[1, 2:2 + cells]          # a repeated patch comes from the cache
     with torch.no_grad():
         g, h = net(torch.as_tensor(obs, dtype=torch.float32)[None])
     state = np.zeros(2 * 32 + 4)
@@ -232,6 +234,11 @@ def test_numpy_step_equals_the_torch_net(patch):
     np.testing.assert_allclose(state[:-4], h[:, 0].reshape(-1).numpy(), atol=1e-5)
     if patch:
         assert len(step._codes) == 5
+        # the batched point codes of the fast path agree with the one-step path
+        x = np.tanh(obs[:, :2] @ step.embed[0][:2] + step.point_codes(obs[:, 2:]))
+        ref = np.tanh(np.concatenate([obs[:, :2], np.stack([step.patch_code(o[2:2 + cells]) for o in obs]),
+                                      obs[:, 2 + cells:]], axis=1) @ step.embed[0] + step.embed[1])
+        np.testing.assert_allclose(x, ref, atol=1e-9)
 
 
 def test_landmark_offsets_point_at_the_entrance_and_exit_in_steering_ranges():
@@ -299,6 +306,10 @@ def test_shipped_gru_models_load_and_plan():
     assert_tree_consistent(sc.problem, r.tree)
     trap = pretrained("bug_trap_gru")
     assert isinstance(trap.observer, LocalPatch) and trap.step_size_ == 4.0
+    assert trap.observer.config() == {"size": 21, "resolution": 1.0, "goal": True}
+    paper = pretrained("bug_trap_gru_paper")                # the paper-faithful one: one patch, no goal
+    assert paper.observer.config() == {"size": 21, "resolution": 1.0} and paper.net_.channels == 1
+    assert [pretrained(n).n_states for n in ("narrow_passage_hmm", "narrow_passage_hmm_paper")] == [4, 3]
     for scale in (0.9, 1.1):                       # traps a little smaller or larger than the training ones
         sc = bug_trap("test", 5, scale=scale)
         r = derrt.plan(sc.problem, model=trap, k=20, max_samples=6000, seed=1)   # RRT* solves 95% at 6,000
@@ -348,3 +359,49 @@ def test_planning_states_equal_the_trained_nets_states_along_a_trace(traces):
         f = model.observer.observe(problem, path[t - 1], path[t][None], traces.step_size)[0]
         s = model.advance(s, path[t - 1], path[t], f)
         np.testing.assert_allclose(s[-4:], g[0, t].numpy(), atol=1e-5)
+
+
+def test_the_coarse_patch_and_the_goal_features():
+    sc = bug_trap("default")
+    obs = LocalPatch(21, coarse=5, goal=True)
+    assert obs.channels == 2 and len(obs.feature_names) == 2 + 2 * 441 + 2
+    assert obs.feature_names[443] == "coarse_0_0" and obs.feature_names[-2:] == ("goal_x", "goal_y")
+    grid = sc.problem.world.occupancy(1.0)                       # 110 x 110, row 0 at y = -55
+    coarse = grid.reshape(22, 5, 22, 5).any(axis=(1, 3))         # 5-unit cells, any fine cell occupied
+    pts = np.array([[2.5, -7.5], [-52.0, 50.0]])
+    patches = obs.patches(sc.problem, pts)
+    assert patches.shape == (2, 2, 21, 21)
+    np.testing.assert_array_equal(patches[0, 0], grid[37:58, 47:68])      # fine, as without coarse
+    # (2.5, -7.5) lies in coarse cell (row 9, column 11): rows -1..19 and columns 1..21
+    np.testing.assert_array_equal(patches[0, 1][1:], coarse[:20, 1:22])
+    assert patches[0, 1][0].all()                                           # below the map: occupied
+    assert patches[1, 1][:, :9].all() and patches[1, 1][-9:].all()          # beyond the corner
+    f = obs.observe(sc.problem, pts[0], pts, 4.0)
+    way = (sc.problem.goal - pts) / 4.0
+    np.testing.assert_allclose(f[:, -2:], way / np.linalg.norm(way, axis=1, keepdims=True))  # far: unit length
+    near = sc.problem.goal + np.array([[1.0, -2.0]])
+    np.testing.assert_allclose(obs.observe(sc.problem, near[0], near, 4.0)[0, -2:], [-0.25, 0.5])
+    assert LocalPatch(**obs.config()).feature_names == obs.feature_names
+    assert LocalPatch(21).config() == {"size": 21, "resolution": 1.0}       # older model files load unchanged
+    with pytest.raises(derrt.InvalidInputError, match="coarse must be 0 .* or at least 2"):
+        LocalPatch(21, coarse=1)
+    with pytest.raises(derrt.InvalidInputError, match="goal must be True or False"):
+        LocalPatch(21, goal="yes")
+
+
+def test_square_symmetries_turn_both_patches_and_the_goal():
+    from shapely import affinity
+
+    from derrt.models.gru import _transform, square_symmetries
+
+    sc = bug_trap("train", 2)
+    obs = LocalPatch(21, coarse=5, goal=True)
+    x, p = np.array([3.5, -6.5]), np.array([2.5, -7.5])           # p: a fine and a coarse cell's centre
+    seq = obs.observe(sc.problem, x, p[None], 4.0)
+    for m, gather in square_symmetries(21, channels=2):
+        turned = [affinity.affine_transform(g, [m[0, 0], m[0, 1], m[1, 0], m[1, 1], 0, 0])
+                  for g in sc.problem.world.obstacles]
+        world = derrt.World(sc.problem.world.bounds, turned)      # square about 0, on the coarse grid
+        problem = derrt.Problem(world, m @ sc.problem.start, m @ sc.problem.goal)
+        expected = LocalPatch(21, coarse=5, goal=True).observe(problem, m @ x, (m @ p)[None], 4.0)
+        np.testing.assert_allclose(_transform(seq, m, gather), expected)

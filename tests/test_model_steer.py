@@ -25,6 +25,20 @@ def hmm(traces):
     return HMMSteering(seed=0).fit(traces)
 
 
+def test_hmm_restarts_keep_the_most_likely_fit(traces):
+    """n_init EM starts: the first is the single start's fit, and the kept one is the most likely."""
+    single = HMMSteering(4, seed=3).fit(traces)
+    starts = [HMMSteering(4, n_init=n, seed=3).fit(traces) for n in (1, 5)]
+    np.testing.assert_array_equal(starts[0].params_.means, single.params_.means)
+    assert starts[1].monitor_.history[-1] >= single.monitor_.history[-1]
+    x, lengths = single.observations(traces)
+    from derrt.models import hmm_math
+
+    rng = np.random.default_rng(3)
+    each = [hmm_math.fit_hmm(x, lengths, 4, rng, tol=single.tol)[1].history[-1] for _ in range(5)]
+    assert starts[1].monitor_.history[-1] == max(each)
+
+
 class CountingModel:
     """A stub model: likelihood prefers steps along +x; state = number of steps taken."""
 

@@ -235,7 +235,7 @@ def test_an_unfitted_model_fails_when_planning_and_bad_hmm_settings_are_refused(
     assert isinstance(info.value, derrt.DerrtError)
     with pytest.raises(derrt.DerrtError):
         derrt.plan(p, steer=ModelSteer(HMMSteering()), max_samples=10)
-    for kw in ({"n_states": 0}, {"n_states": 1.5}, {"n_iter": 0}, {"variance_floor": 0.0}):
+    for kw in ({"n_states": 0}, {"n_states": 1.5}, {"n_iter": 0}, {"variance_floor": 0.0}, {"n_init": 0}):
         with pytest.raises(derrt.DerrtError):
             HMMSteering(**kw)
     with pytest.raises(derrt.InvalidInputError):

@@ -56,11 +56,11 @@ class PatchEncoder(nn.Module):
     padded ones, which is what CPU training time is made of.
     """
 
-    def __init__(self, size: int, out: int) -> None:
+    def __init__(self, size: int, out: int, channels: int = 1) -> None:
         super().__init__()
-        self.size = size
+        self.size, self.channels = size, channels
         self.conv = nn.Sequential(
-            nn.Conv2d(1, 32, 3), nn.ReLU(), nn.MaxPool2d(2, 2),
+            nn.Conv2d(channels, 32, 3), nn.ReLU(), nn.MaxPool2d(2, 2),
             nn.Conv2d(32, 64, 3), nn.ReLU(), nn.MaxPool2d(2, 2), nn.Flatten())
         side = ((size - 2) // 2 - 2) // 2
         if side < 1:
@@ -68,23 +68,25 @@ class PatchEncoder(nn.Module):
         self.fc = nn.Linear(64 * side * side, out)
 
     def forward(self, cells: torch.Tensor) -> torch.Tensor:
-        """(..., size*size) -> (..., out)."""
+        """(..., channels*size*size), channel-major -> (..., out)."""
         lead = cells.shape[:-1]
-        x = cells.reshape(-1, 1, self.size, self.size)
+        x = cells.reshape(-1, self.channels, self.size, self.size)
         return self.fc(self.conv(x)).reshape(*lead, -1)
 
 
 class StepNet(nn.Module):
     """Embedding -> GRU -> Gaussian head. With ``patch`` the features after the first
-    two are a ``patch x patch`` raster, encoded by a :class:`PatchEncoder`."""
+    two are ``channels`` stacked ``patch x patch`` rasters, encoded by a
+    :class:`PatchEncoder`; any features after them join the CNN's code."""
 
     def __init__(self, n_features: int, hidden: int = 32, layers: int = 2, embed: int = 32,
-                 patch: int | None = None) -> None:
+                 patch: int | None = None, channels: int = 1) -> None:
         super().__init__()
-        self.patch = patch
+        self.patch, self.channels = patch, channels
         if patch:
-            self.encoder = PatchEncoder(patch, embed)
-            self.embed = nn.Linear(2 + embed, embed)
+            self.cells = channels * patch * patch
+            self.encoder = PatchEncoder(patch, embed, channels)
+            self.embed = nn.Linear(n_features - self.cells + embed, embed)
         else:
             self.embed = nn.Linear(n_features, embed)
         self.gru = nn.GRU(embed, hidden, layers, batch_first=True)
@@ -93,7 +95,8 @@ class StepNet(nn.Module):
 
     def embedding(self, obs: torch.Tensor) -> torch.Tensor:
         if self.patch:
-            obs = torch.cat([obs[..., :2], torch.tanh(self.encoder(obs[..., 2:]))], dim=-1)
+            n = 2 + self.cells
+            obs = torch.cat([obs[..., :2], torch.tanh(self.encoder(obs[..., 2:n])), obs[..., n:]], dim=-1)
         return torch.tanh(self.embed(obs))
 
     def gaussian(self, out: torch.Tensor) -> torch.Tensor:
@@ -168,8 +171,10 @@ class GRUSteering:
         return tuple(self.observer.feature_names)
 
     def _new_net(self) -> StepNet:
-        patch = self.observer.size if isinstance(self.observer, LocalPatch) else None
-        return StepNet(len(self.feature_names), self.hidden, self.layers, self.embed, patch)
+        if isinstance(self.observer, LocalPatch):
+            return StepNet(len(self.feature_names), self.hidden, self.layers, self.embed, self.observer.size,
+                           self.observer.channels)
+        return StepNet(len(self.feature_names), self.hidden, self.layers, self.embed)
 
     def _net(self) -> StepNet:
         try:
@@ -271,7 +276,7 @@ class GRUSteering:
         net = self._new_net()
         opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
         best, best_state, stale, history = math.inf, None, 0, []
-        symmetries = square_symmetries(self.observer.size) \
+        symmetries = square_symmetries(self.observer.size, self.observer.channels) \
             if self.augment and isinstance(self.observer, LocalPatch) else None
         bar = tqdm(range(self.epochs), desc="GRU epochs", disable=not self.progress)
         for _ in bar:
@@ -365,6 +370,7 @@ class NumpyStep:
         w = {k: v.detach().numpy().astype(float) for k, v in net.state_dict().items()}
         self.layers, self.hidden, self.patch = net.layers, net.hidden, net.patch
         if self.patch:
+            self.channels, self.cells = net.channels, net.cells
             c1, c2 = w["encoder.conv.0.weight"], w["encoder.conv.3.weight"]      # (32, 1, 3, 3), (64, 32, 3, 3)
             # the CNN in float32 (as trained): half the time of float64 for its matrix products
             f32 = np.float32
@@ -374,7 +380,8 @@ class NumpyStep:
                           w["encoder.conv.3.bias"].astype(f32))
             self.fc = (w["encoder.fc.weight"].T, w["encoder.fc.bias"])
             side = (self.patch - 2) // 2
-            self._cols = (self._im2col(self.patch, self.patch, 1), self._im2col(side, side, c1.shape[0]))
+            self._cols = (self._im2col(self.patch, self.patch, self.channels),
+                          self._im2col(side, side, c1.shape[0]))
         self.embed = (w["embed.weight"].T, w["embed.bias"])
         self.gru = [(w[f"gru.weight_ih_l{i}"].T, w[f"gru.bias_ih_l{i}"], w[f"gru.weight_hh_l{i}"].T,
                      w[f"gru.bias_hh_l{i}"]) for i in range(self.layers)]
@@ -429,9 +436,12 @@ class NumpyStep:
         return np.stack(codes)
 
     def _cnn(self, cells: np.ndarray) -> np.ndarray:
-        """(m, size*size) float32 patches -> (m, E) codes, the CNN batched over the patches."""
-        n = self.patch
-        x = self._conv_relu_pool(cells, (n, n, 1), 0)                           # (m, h, w, 32)
+        """(m, channels*size*size) float32 patches, channel-major -> (m, E) codes, the CNN
+        batched over the patches."""
+        n, c = self.patch, self.channels
+        if c > 1:                                                               # to (row, column, channel)
+            cells = cells.reshape(len(cells), c, n * n).transpose(0, 2, 1).reshape(len(cells), -1)
+        x = self._conv_relu_pool(cells, (n, n, c), 0)                           # (m, h, w, 32)
         x = self._conv_relu_pool(x.reshape(len(x), -1), x.shape[1:], 1)         # (m, 3, 3, 64)
         # torch flattens (C, H, W)
         return np.tanh(x.transpose(0, 3, 1, 2).reshape(len(x), -1) @ self.fc[0] + self.fc[1])
@@ -440,7 +450,8 @@ class NumpyStep:
         """Observations without their step (m, F - 2) -> the embedding's input from them plus
         its bias (m, E): a step's embedding is then ``tanh(step @ W_step + code)``."""
         if self.patch:
-            point_obs = self.patch_codes(point_obs)
+            point_obs = np.concatenate([self.patch_codes(point_obs[:, :self.cells]), point_obs[:, self.cells:]],
+                                       axis=1)
         return point_obs @ self.embed[0][2:] + self.embed[1]
 
     def chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
@@ -474,7 +485,8 @@ class NumpyStep:
         if self.patch:
             if obs.ndim != 1:
                 raise ValueError("a CNN-GRU steps one observation at a time")
-            obs = np.concatenate([obs[:2], self.patch_code(obs[2:])])
+            n = 2 + self.cells
+            obs = np.concatenate([obs[:2], self.patch_code(obs[2:n]), obs[n:]])
         x = np.tanh(obs @ self.embed[0] + self.embed[1])
         lead = state.shape[:-1]
         hs = state[..., :-HEAD].reshape(*lead, self.layers, self.hidden)
@@ -522,10 +534,12 @@ def _recur(gi: np.ndarray, h: np.ndarray, w_hh: np.ndarray, b_hh: np.ndarray, ou
         h = n
 
 
-def square_symmetries(size: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The 8 symmetries of the square as (M, gather): steps map to ``M @ step`` and a
-    flattened ``size x size`` patch to ``patch[gather]`` -- the patch the observer would
-    see at the same node of the world turned by M about it."""
+def square_symmetries(size: int, channels: int = 1) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The 8 symmetries of the square as (M, gather): steps (and the way to the goal) map
+    to ``M @ step`` and ``channels`` flattened ``size x size`` patches to ``patch[gather]``
+    -- the patch the observer would see at the same node of the world turned by M about
+    it (a coarse patch turns about its own centre cell, which is where the observer
+    centres it)."""
     h = size // 2
     rot = np.array([[0, -1], [1, 0]])
     mirror = np.array([[-1, 0], [0, 1]])
@@ -535,14 +549,20 @@ def square_symmetries(size: int) -> list[tuple[np.ndarray, np.ndarray]]:
         for k in range(4):
             m = np.linalg.matrix_power(rot, k) @ (mirror if flip else np.eye(2, dtype=int))
             src = m.T @ np.stack([dx.ravel(), dy.ravel()])    # where each output cell comes from
-            out.append((m.astype(float), (src[1] + h) * size + (src[0] + h)))
+            gather = (src[1] + h) * size + (src[0] + h)
+            out.append((m.astype(float), np.concatenate([gather + c * size * size for c in range(channels)])))
     return out
 
 
 def _transform(seq: np.ndarray, m: np.ndarray, gather: np.ndarray) -> np.ndarray:
+    """One sequence turned by a square symmetry: its steps, its patches and the way to the
+    goal (the two features after the patches, if any)."""
     out = np.empty_like(seq)
     out[:, :2] = seq[:, :2] @ m.T
-    out[:, 2:] = seq[:, 2:][:, gather]
+    n = 2 + len(gather)
+    out[:, 2:n] = seq[:, 2:n][:, gather]
+    if seq.shape[1] > n:
+        out[:, n:] = seq[:, n:] @ m.T
     return out
 
 

@@ -42,7 +42,7 @@ class HMMSteering:
     kind = "hmm"
 
     def __init__(self, n_states: int = 3, observer: Observer | None = None, *, n_iter: int = 100,
-                 tol: float = 1e-3, variance_floor: float = 1e-3, seed: int = 0) -> None:
+                 tol: float = 1e-3, variance_floor: float = 1e-3, n_init: int = 1, seed: int = 0) -> None:
         self.n_states = _validate.integer("n_states", n_states, minimum=1)
         observer = observer if observer is not None else Landmarks()
         if not all(hasattr(observer, a) for a in ("observe", "steps", "feature_names", "name", "config")):
@@ -52,6 +52,7 @@ class HMMSteering:
         self.n_iter = _validate.integer("n_iter", n_iter, minimum=1)
         self.tol = _validate.real("tol", tol, minimum=0.0)
         self.variance_floor = _validate.real("variance_floor", variance_floor, minimum=0.0, strict=True)
+        self.n_init = _validate.integer("n_init", n_init, minimum=1)
         self.seed = _validate.integer("seed", seed, minimum=0)
 
     # -- the SequenceModel seam ------------------------------------------------------------
@@ -105,9 +106,11 @@ class HMMSteering:
     def fit(self, traces) -> HMMSteering:
         x, lengths = self.observations(traces)
         rng = np.random.default_rng(self.seed)
-        params, self.monitor_ = hmm_math.fit_hmm(
-            x, lengths, self.n_states, rng, n_iter=self.n_iter, tol=self.tol,
-            variance_floor=self.variance_floor)
+        # EM finds a local optimum of its k-means start; keep the best of n_init starts by
+        # the training likelihood (the first start is the one n_init = 1 gives)
+        fits = [hmm_math.fit_hmm(x, lengths, self.n_states, rng, n_iter=self.n_iter, tol=self.tol,
+                                 variance_floor=self.variance_floor) for _ in range(self.n_init)]
+        params, self.monitor_ = max(fits, key=lambda fit: fit[1].history[-1])
         self._set_params(params)
         self.step_size_ = float(traces.step_size)
         self.steering_ = default_steering(self)

@@ -22,6 +22,12 @@ from .base import SteeringSettings
 def _hmm():
     from .hmm import HMMSteering
 
+    return HMMSteering(n_states=4, n_init=10, seed=0)
+
+
+def _hmm_paper():
+    from .hmm import HMMSteering
+
     return HMMSteering(n_states=3, seed=0)
 
 
@@ -33,6 +39,13 @@ def _passage_gru():
 
 
 def _bug_trap_gru():
+    from ..observers import LocalPatch
+    from .gru import GRUSteering
+
+    return GRUSteering(LocalPatch(21, goal=True), epochs=60, patience=8, seed=0)
+
+
+def _bug_trap_gru_paper():
     from ..observers import LocalPatch
     from .gru import GRUSteering
 
@@ -66,17 +79,29 @@ class Recipe:
 
 RECIPES = {
     "narrow_passage_hmm": Recipe("narrow_passage", 200, 10_000,
-                                 "3-state HMM, Landmarks observer, 200 RRT* traces of 10k iterations", _hmm,
+                                 "4-state HMM (best of 10 EM starts), Landmarks observer, 200 RRT* traces "
+                                 "of 10k iterations", _hmm,
                                  {"k": 80, "classic_weight": 0.2, "mode": "candidates"},
-                                 "python benchmarks/narrow_passage.py --sweep hmm"),
+                                 "python benchmarks/narrow_passage.py --sweep hmm-states, then --sweep hmm"),
+    "narrow_passage_hmm_paper": Recipe("narrow_passage", 200, 10_000,
+                                       "the paper-faithful configuration: 3-state HMM, one EM start, the "
+                                       "same traces", _hmm_paper,
+                                       {"k": 80, "classic_weight": 0.2, "mode": "candidates"},
+                                       "python benchmarks/narrow_passage.py --sweep hmm-paper"),
     "narrow_passage_gru": Recipe("narrow_passage", 200, 10_000,
                                  "GRU 2x32, Landmarks observer with offsets, the same 200 traces", _passage_gru,
                                  {"k": 80, "classic_weight": 0.0, "mode": "candidates"},
                                  "python benchmarks/narrow_passage.py --sweep gru"),
     "bug_trap_gru": Recipe("bug_trap", 1000, 10_000,
-                           "CNN-GRU 2x32 over 21x21 patches, 1,000 RRT* traces of 10k iterations", _bug_trap_gru,
-                           {"k": 40, "classic_weight": 0.2, "mode": "candidates"},
+                           "CNN-GRU 2x32 over 21x21 patches that also sees the way to the goal, 1,000 RRT* "
+                           "traces of 10k iterations", _bug_trap_gru,
+                           {"k": 40, "classic_weight": 0.0, "mode": "candidates"},
                            "python benchmarks/bug_trap.py --sweep"),
+    "bug_trap_gru_paper": Recipe("bug_trap", 1000, 10_000,
+                                 "the paper-faithful configuration: CNN-GRU 2x32 over 21x21 patches, the same "
+                                 "traces", _bug_trap_gru_paper,
+                                 {"k": 40, "classic_weight": 0.2, "mode": "candidates"},
+                                 "python benchmarks/bug_trap.py --sweep --model bug_trap_gru_paper"),
     "roundabout_gru": Recipe("roundabout", 200, 100,
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
                              "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)",
