@@ -10,7 +10,9 @@ after the other; compare the ratios (DeRRT* / RRT*), not absolute times:
 Each benchmark's settings are the val-chosen ones of its Table (narrow passage HMM k 80,
 weight 0.2, GRU k 80, weight 0; bug trap k 40, weight 0.2; roundabout GRU k 10,
 weight 0.2, HMM k 40, weight 0.2), passed explicitly so that both checkouts plan the
-same planner; val instances, planner seed = instance, one process.
+same planner; val instances, planner seed = instance, one process. Where a checkout
+ships a model's paper-faithful version (``NAME_paper``, from issue #12 on) that one is
+timed, so that checkouts before and after the improved models time the same models.
 """
 
 from __future__ import annotations
@@ -52,8 +54,9 @@ def main() -> int:
     print("| benchmark | RRT* µs/it | DeRRT* µs/it | ratio | RRT* µs/valid | DeRRT* µs/valid | ratio | "
           "steer µs/it | steer / RRT* it |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    shipped = set(pretrained())
     for label, name, k, w, gen, samples, runs in CASES:
-        model = pretrained(name)
+        model = pretrained(f"{name}_paper" if f"{name}_paper" in shipped else name)
         rrt = per_iteration(lambda: None, gen, samples, runs)
         de = per_iteration(lambda m=model, k=k, w=w: ModelSteer(m, k=k, classic_weight=w), gen, samples, runs)
         print(f"| {label} | {rrt[0]:.0f} | {de[0]:.0f} | {de[0] / rrt[0]:.2f} | {rrt[1]:.0f} | {de[1]:.0f} | "
