@@ -1,13 +1,15 @@
-"""The bug trap: solution length and valid moves against samples, RRT* against DeRRT*/GRU.
+"""The bug trap: length, valid moves and success against samples and time, RRT* against two DeRRT*/GRU.
 
 Protocol (docs/benchmarks.md has the figures):
 - test instances ``bug_trap("test", i)`` for i in 0..runs-1: the trap rotated and moved at
   random, start in the chamber, goal outside; step size 4, goal radius 2, goal bias
-  0.05, point robot; planner seed i. The model is the shipped ``bug_trap_gru`` (a CNN-GRU
-  over 21x21 raster patches, trained on 1,000 RRT* traces of the *train* split only), with
-  the steering settings it carries, chosen on the val split (``--sweep``), never on test.
-- equal wall-clock time, paired: on each instance RRT* (same seed) plans for the time
-  DeRRT*/GRU took to reach 4,000 samples on it (its checkpoint's time), in the same run.
+  0.05, point robot; planner seed i. The models are the shipped ``bug_trap_gru_paper`` (the
+  paper's CNN-GRU over 21x21 raster patches) and ``bug_trap_gru`` (the same, also seeing the
+  way to the goal), both trained on the same 1,000 RRT* traces of the *train* split only,
+  each with the steering settings it carries, chosen on the val split (``--sweep``,
+  ``--sweep --model bug_trap_gru_paper``), never on test.
+- equal wall-clock time, paired, per model: on each instance RRT* (same seed) plans for the
+  time that DeRRT* took to reach 4,000 samples on it (its checkpoint's time), in the same run.
 - each run plans 10,000 iterations and records its best cost at the checkpoints
   (``plan(..., checkpoints=...)``): a run is a prefix of any longer run with the same
   seed, so that is exactly the cost a run stopped there would return.
@@ -22,6 +24,8 @@ Protocol (docs/benchmarks.md has the figures):
     python benchmarks/bug_trap.py            # 100 runs per planner (several minutes)
     python benchmarks/bug_trap.py --quick    # 8 runs of 3,000 samples, about a minute
     python benchmarks/bug_trap.py --sweep    # k and classic weight on the val split
+    python benchmarks/bug_trap.py --sweep --model FILE.npz --ks 10,40 --weights 0,0.2 --no-rrt
+    python benchmarks/bug_trap.py --replot   # redraw the figure from the CSV
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ from derrt.steering import ModelSteer
 RESULTS = Path(__file__).resolve().parent / "results"
 BUDGETS = [500, 1000, 1500, 2000, 2700, 3000, 4000, 5000, 6000, 8000, 10000]
 #: "(paper)": the paper-faithful model (one 21x21 patch, no goal), which reproduces the earlier
-#: figures; "DeRRT*/GRU" the shipped improvement (a coarse second patch and the goal's direction)
+#: figures; "DeRRT*/GRU" the shipped improvement (the same patch plus the way to the goal)
 MODELS = {"DeRRT*/GRU (paper)": "bug_trap_gru_paper", "DeRRT*/GRU": "bug_trap_gru"}
 PLANNERS = ("RRT*", *MODELS)
 #: DeRRT*'s budget whose wall-clock time RRT* gets in the equal-time comparison

@@ -1,12 +1,14 @@
-"""Table I: the long narrow passage, RRT* against DeRRT*/HMM and DeRRT*/GRU.
+"""Table I: the long narrow passage, RRT* against DeRRT*/HMM (paper-faithful and improved) and DeRRT*/GRU.
 
 Protocol (docs/benchmarks.md has the figures):
 - test instances ``narrow_passage("test", i)`` for i in 0..runs-1: 60x30 maps, channel
   width ~U(0.2, 0.35), length ~U(26, 40), point robot, goal radius 1.5, step size 6,
   goal bias 0.05; planner seed i. Fixed on RRT* alone before DeRRT* was evaluated.
-- the models are the shipped ``narrow_passage_hmm`` and ``narrow_passage_gru`` (trained
-  on the train split only), with the steering settings they carry (``model.steering_``),
-  chosen on the val split (``--sweep hmm``, ``--sweep gru``), never on test.
+- the models are the shipped ``narrow_passage_hmm_paper`` (the paper-faithful 3-state HMM),
+  ``narrow_passage_hmm`` (4 states, the best of 10 EM starts) and ``narrow_passage_gru``,
+  all trained on the same traces of the train split only, with the steering settings they
+  carry (``model.steering_``), chosen on the val split (``--sweep hmm-states``, ``--sweep
+  hmm``, ``--sweep hmm-paper``, ``--sweep gru``), never on test.
 - time per iteration, per valid move and in the steer (``Stats.steer_time_s``) are
   medians over runs of exactly 600 samples, every planner in the same run; equal
   wall-clock time gives RRT* the median time DeRRT* takes for 600 samples.

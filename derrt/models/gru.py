@@ -371,7 +371,7 @@ class NumpyStep:
         self.layers, self.hidden, self.patch = net.layers, net.hidden, net.patch
         if self.patch:
             self.channels, self.cells = net.channels, net.cells
-            c1, c2 = w["encoder.conv.0.weight"], w["encoder.conv.3.weight"]      # (32, 1, 3, 3), (64, 32, 3, 3)
+            c1, c2 = w["encoder.conv.0.weight"], w["encoder.conv.3.weight"]      # (32, C, 3, 3), (64, 32, 3, 3)
             # the CNN in float32 (as trained): half the time of float64 for its matrix products
             f32 = np.float32
             self.conv1 = (c1.transpose(2, 3, 1, 0).reshape(-1, c1.shape[0]).astype(f32),
@@ -420,7 +420,7 @@ class NumpyStep:
         return y[..., :2 * h2, :2 * w2, :].reshape(*lead, h2, 2, w2, 2, -1).max(axis=(-4, -2))
 
     def patch_codes(self, cells: np.ndarray) -> np.ndarray:
-        """The CNN's codes of many flattened patches (m, size*size) at once; 0/1 patches
+        """The CNN's codes of many flattened patches (m, channels*size*size) at once; 0/1 patches
         share :meth:`patch_code`'s cache, and the ones not in it go through the CNN together."""
         binary = cells != 0
         if not np.array_equal(binary, cells):

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate
-from ..exceptions import InvalidInputError, InvalidTypeError
+from ..exceptions import DerrtError, InvalidInputError, InvalidTypeError
 from ..observers import Landmarks, Observer, refuse_agents
 from . import hmm_math
 from .base import NotFittedError, default_steering
@@ -110,7 +110,10 @@ class HMMSteering:
         # the training likelihood (the first start is the one n_init = 1 gives)
         fits = [hmm_math.fit_hmm(x, lengths, self.n_states, rng, n_iter=self.n_iter, tol=self.tol,
                                  variance_floor=self.variance_floor) for _ in range(self.n_init)]
-        params, self.monitor_ = max(fits, key=lambda fit: fit[1].history[-1])
+        finite = [fit for fit in fits if np.isfinite(fit[1].history[-1])]
+        if not finite:
+            raise DerrtError(f"EM diverged from every one of {self.n_init} starts (non-finite likelihood)")
+        params, self.monitor_ = max(finite, key=lambda fit: fit[1].history[-1])
         self._set_params(params)
         self.step_size_ = float(traces.step_size)
         self.steering_ = default_steering(self)
