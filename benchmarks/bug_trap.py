@@ -44,7 +44,6 @@ from common import parallel, shipped, stopped_early, success_by_time, time_row, 
 import derrt
 from derrt.collision import make_checker
 from derrt.envs import bug_trap
-from derrt.models import load
 from derrt.steering import ModelSteer
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -57,20 +56,12 @@ PLANNERS = ("RRT*", *MODELS)
 EQUAL_TIME_BUDGET = 4000
 
 
-_files: dict = {}
-
-
 def steer_for(planner: str, overrides: dict | None = None, model: str | None = None):
     """None for RRT*; else the shipped model's steer with its carried settings (``overrides``
     replace some, for the val sweep); ``model`` names another shipped model or a model file."""
     if planner == "RRT*":
         return None
-    model = model or MODELS[planner]
-    if model.endswith(".npz"):
-        if model not in _files:
-            _files[model] = load(model)
-        return ModelSteer(_files[model], **(overrides or {}))
-    return ModelSteer(shipped(model), **(overrides or {}))
+    return ModelSteer(shipped(model or MODELS[planner]), **(overrides or {}))
 
 
 def run_one(i: int, planner: str, budgets: list[int], split: str, overrides: dict | None = None,

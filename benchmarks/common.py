@@ -12,15 +12,15 @@ import statistics
 
 import numpy as np
 
-from derrt.models import pretrained
+from derrt.models import load, pretrained
 
 _models: dict = {}
 
 
 def shipped(name: str):
-    """The shipped model ``name``, loaded once per process."""
+    """The shipped model ``name`` (or the model file ``name``, ending in .npz), loaded once per process."""
     if name not in _models:
-        _models[name] = pretrained(name)
+        _models[name] = load(name) if name.endswith(".npz") else pretrained(name)
     return _models[name]
 
 

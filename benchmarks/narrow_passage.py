@@ -38,7 +38,6 @@ from common import parallel, shipped, stopped_early, success_by_time, summary, t
 import derrt
 from derrt.envs import narrow_passage
 from derrt.envs.narrow_passage import PassageSpec
-from derrt.models import load
 from derrt.problem import Problem
 from derrt.steering import ModelSteer
 
@@ -60,19 +59,12 @@ FAMILIES = {
     "taller map (60x60)": (PassageSpec(60.0, 60.0, (0.2, 0.35), (26.0, 40.0)), 0.0),
     "disc robot (radius 0.1, width 0.4-0.55)": (PassageSpec(60.0, 30.0, (0.4, 0.55), (26.0, 40.0)), 0.1),
 }
-_files: dict = {}
-
-
 def steer_for(planner: str, overrides: dict | None = None, model_file: str | None = None):
     """None for RRT*; else the shipped model's steer with its carried settings (``overrides``
     replace some, for the val sweeps); ``model_file`` plans with that saved model instead."""
     if planner == "RRT*":
         return None
-    if model_file is None:
-        return ModelSteer(shipped(MODELS[planner]), **(overrides or {}))
-    if model_file not in _files:
-        _files[model_file] = load(model_file)
-    return ModelSteer(_files[model_file], **(overrides or {}))
+    return ModelSteer(shipped(model_file or MODELS[planner]), **(overrides or {}))
 
 
 def carried(planner: str) -> str:
