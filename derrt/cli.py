@@ -1,18 +1,23 @@
 """The ``derrt`` command line: ``derrt plan`` plans with RRT* or DeRRT* (``--model``) on a
-demo world, a generated instance (``ENV:SPLIT:SEED``, e.g. ``narrow_passage:test:3``) or
-a world file; ``derrt train`` retrains a shipped model."""
+demo world, a generated instance (``ENV:SPLIT:SEED``, e.g. ``narrow_passage:test:3``), a
+JSON world file or a map file (MovingAI ``.map``, ROS ``.yaml``, ``.png``/``.pgm``/``.ppm``;
+``--start``/``--goal`` say where); ``derrt train`` retrains a shipped model."""
 
 from __future__ import annotations
 
 import argparse
 import re
 import sys
+from pathlib import Path
 
 from .envs import DEMOS, ENVS, Roundabout, demo
 from .exceptions import DerrtError, InvalidInputError
+from .maps import SUFFIXES
 from .problem import Problem
 from .rrtstar import plan
-from .world import load_world_file
+from .world import World, load_world_file
+
+MAP_SUFFIXES = tuple(x for x in SUFFIXES if x != ".json")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -21,7 +26,20 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("plan", help="plan with RRT* (or DeRRT* with --model) and draw the tree and path")
     p.add_argument("--world", default="forest",
                    help=f"a demo world ({', '.join(sorted(DEMOS))}), a generated instance ENV:SPLIT:SEED "
-                        f"(ENV one of {', '.join(sorted(ENVS))}; e.g. narrow_passage:test:3) or a JSON world file")
+                        f"(ENV one of {', '.join(sorted(ENVS))}; e.g. narrow_passage:test:3), a JSON world file "
+                        "or a map file (.map, .yaml, .png, .pgm, .ppm; give --start and --goal)")
+    p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), default=None,
+                   help="the start (required for a map file; overrides a world's own)")
+    p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), default=None,
+                   help="the goal (required for a map file; overrides a world's own)")
+    p.add_argument("--goal-radius", type=float, default=None,
+                   help="radius of the goal region (default: the world's, else 1)")
+    p.add_argument("--robot-radius", type=float, default=None,
+                   help="radius of a disc robot (default: the world's, else 0, a point)")
+    p.add_argument("--resolution", type=float, default=None,
+                   help="a map file's world units per cell (default: the file's, else 1)")
+    p.add_argument("--origin", type=float, nargs=2, metavar=("X", "Y"), default=None,
+                   help="world coordinates of a map file's lower-left corner (default: the file's, else 0 0)")
     p.add_argument("--model", default=None,
                    help="plan with DeRRT*: a shipped model's name (e.g. narrow_passage_gru) or a model file; "
                         "its carried settings apply unless --k/--classic-weight/--mode/--step-size are given")
@@ -73,8 +91,31 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _world(spec: str) -> tuple[Problem, float | None]:
-    """The problem and its step size named by ``--world``."""
+def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
+    """The problem and its step size named by ``--world`` (``--start``, ``--goal`` and the
+    radii override a world's own; a map file needs ``--start`` and ``--goal``)."""
+    problem, step = _named_world(args)
+    if problem is None:   # a map file: the world alone
+        missing = [f"--{n}" for n in ("start", "goal") if getattr(args, n) is None]
+        if missing:
+            raise InvalidInputError(f"a map file gives no start and goal: pass {' and '.join(missing)}")
+        world = World.load(args.world, resolution=args.resolution,
+                           origin=None if args.origin is None else tuple(args.origin))
+        problem = Problem(world, args.start, args.goal)
+    elif args.resolution is not None or args.origin is not None:
+        raise InvalidInputError("--resolution and --origin apply to map files (.map, .yaml, .png, .pgm, .ppm)")
+    changes = {"start": args.start, "goal": args.goal, "goal_radius": args.goal_radius,
+               "robot_radius": args.robot_radius}
+    if any(v is not None for v in changes.values()):
+        kept = {k: getattr(problem, k) if v is None else v for k, v in changes.items()}
+        problem = Problem(problem.world, kept.pop("start"), kept.pop("goal"), **kept,
+                          landmarks=problem.landmarks, agents=problem.agents)
+    return problem, step
+
+
+def _named_world(args: argparse.Namespace) -> tuple[Problem | None, float | None]:
+    """A demo, generated instance or JSON world with its step size; (None, None) for a map file."""
+    spec = args.world
     if spec in DEMOS:
         scenario = demo(spec)
         return scenario.problem, scenario.step_size
@@ -87,13 +128,13 @@ def _world(spec: str) -> tuple[Problem, float | None]:
         if isinstance(scenario, Roundabout):   # the agents where they are at t = 0, as discs
             return scenario.snapshot(0), scenario.step_size
         return scenario.problem, scenario.step_size
+    if Path(spec).suffix.lower() in MAP_SUFFIXES:
+        return None, None
     data = load_world_file(spec)
     return Problem.from_dict(data), data.get("step_size")
 
 
 def _load_model(spec: str):
-    from pathlib import Path
-
     from .models import load, pretrained
 
     if spec in pretrained():
@@ -104,7 +145,7 @@ def _load_model(spec: str):
 
 
 def _plan(args: argparse.Namespace) -> int:
-    problem, step = _world(args.world)
+    problem, step = _world(args)
     settings = {"k": args.k, "classic_weight": args.classic_weight, "mode": args.mode}
     if args.model is None:
         if any(v is not None for v in settings.values()):

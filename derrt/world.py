@@ -117,6 +117,18 @@ class World:
         bounds = [(ox, ox + nx * resolution), (oy, oy + ny * resolution)]
         return cls(bounds, _polygons(obstacles))
 
+    @classmethod
+    def load(cls, path: str | Path, *, resolution: float | None = None,
+             origin: Sequence[float] | None = None) -> World:
+        """A world from a map file: a MovingAI ``.map``, a ROS ``map_server`` ``.yaml``
+        (with its image), a ``.png``/``.pgm``/``.ppm`` image (dark = occupied) or our
+        JSON world; the format is told by the suffix. An image's top row is the map's
+        top (largest y), one cell one unit unless the file or ``resolution`` says
+        otherwise, and ``origin`` is the lower-left corner (:mod:`derrt.maps`)."""
+        from .maps import load_world
+
+        return load_world(path, resolution=resolution, origin=origin)
+
     def to_dict(self) -> dict:
         return {"bounds": self.bounds.tolist(),
                 "obstacles": [mapping(g) for g in self.obstacles]}
