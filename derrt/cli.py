@@ -54,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="steering range (default: the model's, else the instance's or the world's)")
     p.add_argument("--goal-bias", type=float, default=0.05)
     p.add_argument("--collision", choices=("auto", "vector", "fcl"), default="auto")
+    p.add_argument("--informed", action="store_true",
+                   help="Informed RRT*: once a path exists, sample only where it can be improved")
     p.add_argument("--out", default=None, help="write a picture of the tree and path here (PNG)")
     t = sub.add_parser("train", help="retrain a shipped model from scratch")
     t.add_argument("name", help="the model's name, e.g. narrow_passage_hmm")
@@ -152,10 +154,11 @@ def _plan(args: argparse.Namespace) -> int:
             raise InvalidInputError("--k, --classic-weight and --mode configure DeRRT*: give --model too")
         step = args.step_size if args.step_size is not None else step
         result = plan(problem, max_samples=args.samples, seed=args.seed, step_size=step,
-                      goal_bias=args.goal_bias, collision=args.collision)
+                      goal_bias=args.goal_bias, collision=args.collision, informed=args.informed)
     else:   # the model's carried step size unless --step-size is given
         result = plan(problem, model=_load_model(args.model), max_samples=args.samples, seed=args.seed,
-                      step_size=args.step_size, goal_bias=args.goal_bias, collision=args.collision, **settings)
+                      step_size=args.step_size, goal_bias=args.goal_bias, collision=args.collision,
+                      informed=args.informed, **settings)
     s = result.stats
     cost = f"{result.cost:.3f}" if result.solved else "inf"
     print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "

@@ -20,6 +20,7 @@ import numpy as np
 from . import _validate
 from .collision import CollisionChecker, make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
+from .informed import InformedSampler
 from .neighbors import IncrementalKDTree
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .steering import Steer, check_mode
@@ -58,6 +59,16 @@ def draw_samples(rng: np.random.Generator, m: int, low: np.ndarray, high: np.nda
     return x
 
 
+def informed_samples(sampler: InformedSampler, rng: np.random.Generator, m: int, diameter: float,
+                     goal: np.ndarray, goal_bias: float) -> np.ndarray:
+    """``m`` values of ``x_rand`` for Informed RRT*: uniform in the part of the bounds that can
+    improve a solution (the spheroid of transverse ``diameter``), the goal with probability
+    ``goal_bias``."""
+    x = sampler.draw(rng, m, max(diameter, sampler.c_min))
+    x[rng.random(m) < goal_bias] = goal
+    return x
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
     """Every knob of one planning run, validated in one place."""
@@ -71,6 +82,7 @@ class PlannerConfig:
     seed: int | None = None
     time_limit: float | None = None  # seconds; None: no limit
     checkpoints: tuple[int, ...] = ()  # sample counts at which to record the best cost so far
+    informed: bool = False           # Informed RRT*: sample the set that can improve the best solution
 
     def __post_init__(self) -> None:
         _validate.integer("max_samples", self.max_samples, minimum=1)
@@ -94,12 +106,14 @@ class PlannerConfig:
             check_mode(self.mode)
         _validate.integer("seed", self.seed, minimum=0, allow_none=True)
         _validate.real("time_limit", self.time_limit, minimum=0.0, strict=True, allow_none=True)
+        if not isinstance(self.informed, bool):
+            raise InvalidTypeError(f"informed must be True or False, got {self.informed!r}")
 
 
 def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: float | None = None,
          k: int | None = None, classic_weight: float | None = None, mode: str | None = None,
          goal_bias: float = 0.05, seed: int | None = None,
-         time_limit: float | None = None, collision: str = "auto",
+         time_limit: float | None = None, collision: str = "auto", informed: bool = False,
          steer: Steer | None = None, checkpoints=(), checker: CollisionChecker | None = None) -> PlanResult:
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
@@ -116,13 +130,19 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     (``result.stats.checkpoints``), so one run gives a whole cost-against-samples
     curve (a run stopped by ``time_limit`` records only the checkpoints it reached).
     ``checker`` replaces the collision checker outright (e.g.
-    :class:`derrt.agents.JointChecker` in a joint space). Deterministic for a given ``seed``.
+    :class:`derrt.agents.JointChecker` in a joint space). ``informed=True`` is Informed
+    RRT* (:mod:`derrt.informed`): once a solution exists, ``x_rand`` is drawn from the
+    states that can still improve it, with or without a model. Deterministic for a
+    given ``seed``.
     """
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
     config = PlannerConfig(max_samples=max_samples, step_size=step_size, goal_bias=goal_bias,
                            k=k, classic_weight=classic_weight, mode=mode, seed=seed, time_limit=time_limit,
-                           checkpoints=checkpoints)
+                           checkpoints=checkpoints, informed=informed)
+    if informed and problem.goal_coordinates is not None:
+        raise InvalidInputError("informed=True needs a goal state in every coordinate; this problem's goal "
+                                f"constrains only the first {problem.goal_coordinates}")
     steering = {"k": config.k, "classic_weight": config.classic_weight, "mode": config.mode}
     given = [name for name, v in steering.items() if v is not None]
     if steer is None and model is not None:
@@ -207,12 +227,18 @@ class RRTStar:
         record: list[Checkpoint] = []
         pending = list(reversed(cfg.checkpoints))
         next_checkpoint = pending.pop() if pending else -1
+        sampler = InformedSampler(p.start, p.goal, low, high) if cfg.informed else None
         t0 = time.perf_counter()
 
         while samples < cfg.max_samples:
             # whole chunks always, so a run is a prefix of any longer run with the same seed
             m = min(SAMPLE_CHUNK, cfg.max_samples - samples)
-            x_rands = draw_samples(sample_rng, SAMPLE_CHUNK, low, high, p.goal, cfg.goal_bias)[:m]
+            if sampler is not None and goal_nodes:   # Informed RRT*, from the chunk after a solution
+                c_best = float(tree.costs[np.asarray(goal_nodes)].min())
+                x_rands = informed_samples(sampler, sample_rng, SAMPLE_CHUNK, c_best + p.goal_radius,
+                                           p.goal, cfg.goal_bias)[:m]
+            else:
+                x_rands = draw_samples(sample_rng, SAMPLE_CHUNK, low, high, p.goal, cfg.goal_bias)[:m]
             lookahead = index.lookahead(x_rands)
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:
