@@ -18,6 +18,7 @@ count contact within :data:`CONTACT_TOL` of the world's diagonal as a collision.
 
 from __future__ import annotations
 
+import weakref
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -304,15 +305,33 @@ class FCLChecker(CollisionChecker):
         # FCL's tolerances are absolute, so it works in a frame where the world's
         # diagonal is 1: translate by the lower bounds, scale by 1 / diagonal.
         self._origin, self._scale = world.low.copy(), world.diagonal
-        unit = (shapely.transform(world.obstacle_union, lambda c: (c - self._origin) / self._scale)
-                if world.obstacles else world.obstacle_union)   # no obstacles: any dimension
         self._radius = self.robot_radius / self._scale + CONTACT_TOL
         self._half_height = 1.0 + 2.0 * self._radius  # prisms taller than the robot
-        self._objects = [fcl.CollisionObject(g, fcl.Transform())
-                         for g in _convex_prisms(unit, self._half_height, fcl)]
-        self._manager = fcl.DynamicAABBTreeCollisionManager()
-        self._manager.registerObjects(self._objects)
-        self._manager.setup()
+        # building the scene (triangulating, one FCL object per piece) can take seconds
+        # on a large map, so each world keeps its scenes for the next plan
+        scenes = _FCL_SCENES.setdefault(world, {})
+        if self._half_height not in scenes:
+            scenes[self._half_height] = self._scene(world)
+        self._objects, self._manager = scenes[self._half_height]
+
+    def _scene(self, world: World):
+        """The obstacles as FCL prisms in the unit frame, in a broad-phase manager."""
+        fcl = self._fcl
+
+        def to_unit(g):
+            return shapely.transform(g, lambda c: (c - self._origin) / self._scale)
+
+        if world.convex_pieces is not None:   # e.g. a grid's rectangles: no triangulation
+            pieces = [np.asarray(to_unit(g).exterior.coords)[:-1] for g in world.convex_pieces]
+        else:
+            unit = to_unit(world.obstacle_union) if world.obstacles else world.obstacle_union
+            pieces = convex_pieces(unit)
+        objects = [fcl.CollisionObject(_prism(_counter_clockwise(c), self._half_height, fcl), fcl.Transform())
+                   for c in pieces]
+        manager = fcl.DynamicAABBTreeCollisionManager()
+        manager.registerObjects(objects)
+        manager.setup()
+        return objects, manager
 
     def _collides(self, geometry, rotation: np.ndarray | None, centre: np.ndarray) -> bool:
         fcl = self._fcl
@@ -345,8 +364,8 @@ class FCLChecker(CollisionChecker):
         return out
 
 
-def _convex_prisms(geom: shapely.Geometry, half_height: float, fcl) -> list:
-    """Extrude the obstacles into FCL convex prisms (one per convex piece).
+def convex_pieces(geom: shapely.Geometry) -> list[np.ndarray]:
+    """Split the obstacles into convex pieces (vertex arrays) for FCL's solid prisms.
 
     Convex polygons are used whole; others are split by constrained Delaunay
     triangulation, which respects holes. Solid pieces matter: FCL meshes are
@@ -362,7 +381,11 @@ def _convex_prisms(geom: shapely.Geometry, half_height: float, fcl) -> list:
         else:
             for tri in shapely.constrained_delaunay_triangles(poly).geoms:
                 pieces.append(np.asarray(tri.exterior.coords)[:-1])
-    return [_prism(_counter_clockwise(c), half_height, fcl) for c in pieces]
+    return pieces
+
+
+#: Per world, its FCL scenes by prism half-height (weakly held: they go with the world).
+_FCL_SCENES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _counter_clockwise(c: np.ndarray) -> np.ndarray:

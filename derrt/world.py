@@ -41,6 +41,10 @@ class World:
                 f"obstacles are supported in 2D worlds only; these bounds have dim {self.dim}")
         self.obstacles: tuple[BaseGeometry, ...] = polys
         self.obstacle_union: BaseGeometry = shapely.union_all(polys) if polys else Polygon()
+        #: Convex polygons whose union is the obstacles, where the world knows them for free
+        #: (the cells of an occupancy grid); None: a collision backend that needs convex
+        #: pieces triangulates the union itself.
+        self.convex_pieces: tuple[BaseGeometry, ...] | None = None
 
     # -- geometry -------------------------------------------------------------------
     @property
@@ -104,18 +108,13 @@ class World:
             g = g.astype(bool)
         res = _validate.real("resolution", resolution, minimum=0.0, strict=True)
         ox, oy = _validate.point("origin", origin, 2)
-        resolution = res
         ny, nx = g.shape
-        rects = []
-        for row in range(ny):  # merge each row's runs of occupied cells into one box
-            padded = np.concatenate(([0], g[row].astype(np.int8), [0]))
-            edges = np.flatnonzero(np.diff(padded))
-            for j0, j1 in zip(edges[::2], edges[1::2]):
-                rects.append(box(ox + j0 * resolution, oy + row * resolution,
-                                 ox + j1 * resolution, oy + (row + 1) * resolution))
-        obstacles = [shapely.union_all(rects)] if rects else []
-        bounds = [(ox, ox + nx * resolution), (oy, oy + ny * resolution)]
-        return cls(bounds, _polygons(obstacles))
+        rects = [box(ox + j0 * res, oy + r0 * res, ox + j1 * res, oy + r1 * res)
+                 for r0, r1, j0, j1 in occupied_rectangles(g)]
+        bounds = [(ox, ox + nx * res), (oy, oy + ny * res)]
+        world = cls(bounds, _polygons([shapely.union_all(rects)] if rects else []))
+        world.convex_pieces = tuple(rects)
+        return world
 
     @classmethod
     def load(cls, path: str | Path, *, resolution: float | None = None,
@@ -144,6 +143,28 @@ class World:
 
     def __repr__(self) -> str:
         return f"World(bounds={self.bounds.tolist()}, obstacles={len(self.obstacles)})"
+
+
+def occupied_rectangles(grid: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Cover a bool grid's True cells with rectangles ``(row0, row1, col0, col1)`` (ends
+    exclusive): each row's runs, with a run stacked onto the same run in the row below.
+
+    A maze of 512 x 512 cells gives some thousands of rectangles, not the tens of
+    thousands of triangles a triangulation of their union would.
+    """
+    out: list[tuple[int, int, int, int]] = []
+    open_runs: dict[tuple[int, int], int] = {}   # (col0, col1) -> the row where it began
+    for row in range(grid.shape[0] + 1):
+        runs: set[tuple[int, int]] = set()
+        if row < grid.shape[0]:
+            padded = np.concatenate(([0], grid[row].astype(np.int8), [0]))
+            edges = np.flatnonzero(np.diff(padded))
+            runs = set(zip(edges[::2].tolist(), edges[1::2].tolist()))
+        for run in [r for r in open_runs if r not in runs]:
+            out.append((open_runs.pop(run), row, *run))
+        for run in runs:
+            open_runs.setdefault(run, row)
+    return sorted(out)
 
 
 def load_world_file(path: str | Path) -> dict:

@@ -1,5 +1,9 @@
 import numpy as np
 import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from shapely.geometry import LineString, Point, Polygon, box
 
 import derrt
@@ -13,6 +17,36 @@ def test_from_occupancy_round_trips_through_rasterisation():
     np.testing.assert_allclose(world.bounds, [[-2.0, 9.5], [3.0, 11.5]])
     assert np.array_equal(world.occupancy(0.5), grid)
     assert world.obstacle_union.area == pytest.approx(grid.sum() * 0.25)
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(bool, st.tuples(st.integers(1, 12), st.integers(1, 12))))
+def test_grid_rectangles_cover_the_occupied_cells_exactly_once(grid):
+    from derrt.world import occupied_rectangles
+
+    count = np.zeros(grid.shape, int)
+    for r0, r1, c0, c1 in occupied_rectangles(grid):
+        count[r0:r1, c0:c1] += 1
+    assert np.array_equal(count, grid.astype(int))
+    world = World.from_occupancy(grid, resolution=0.5)
+    assert world.convex_pieces is not None and len(world.convex_pieces) == len(occupied_rectangles(grid))
+    if grid.any():
+        assert shapely.union_all(world.convex_pieces).equals(world.obstacle_union)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([0.0, 0.3]))
+def test_fcl_on_grid_rectangles_agrees_with_the_vector_backend(seed, r):
+    """FCL builds a grid world from its rectangles, not a triangulation: same answers."""
+    from derrt.collision import make_checker
+
+    rng = np.random.default_rng(seed)
+    world = World.from_occupancy(rng.random((15, 20)) < 0.35)
+    a = rng.uniform(world.low, world.high, (300, 2))
+    b = np.clip(a + rng.uniform(-3, 3, (300, 2)), world.low, world.high)
+    fcl, vector = make_checker(world, r, "fcl"), make_checker(world, r, "vector")
+    assert np.array_equal(fcl.states_valid(a), vector.states_valid(a))
+    assert np.array_equal(fcl.motions_valid(a, b), vector.motions_valid(a, b))
 
 
 def test_from_occupancy_row_zero_is_at_the_origin():
