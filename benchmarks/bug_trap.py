@@ -261,6 +261,9 @@ def main() -> int:
     ap.add_argument("--no-rrt", action="store_true", help="--sweep: leave out the RRT* row")
     ap.add_argument("--time-split", action="store_true", help="where DeRRT*/GRU's time per iteration goes")
     ap.add_argument("--replot", action="store_true", help="redraw bug_trap_length.png from bug_trap.csv")
+    ap.add_argument("--ompl-log", metavar="FILE",
+                    help="also write the runs as an OMPL benchmark log (ompl_benchmark_statistics.py, "
+                         "Planner Arena); python benchmarks/ompl_log.py converts a saved CSV")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
     suffix = "_quick" if args.quick else ""
@@ -299,6 +302,11 @@ def main() -> int:
         wr = csv.DictWriter(f, fieldnames=list(rows[0]))
         wr.writeheader()
         wr.writerows(rows)
+    if args.ompl_log:
+        from ompl_log import convert
+
+        for path in convert(RESULTS / f"bug_trap{suffix}.csv", args.ompl_log, time.perf_counter() - t0):
+            print(f"wrote {path}")
     cmd = "python benchmarks/bug_trap.py" + (" --quick" if args.quick else "")
     settings = "; ".join(f"{p}: k = {s.k}, classic weight = {s.classic_weight}, mode {s.mode}"
                          for p, s in ((p, shipped(MODELS[p]).steering_) for p in MODELS))

@@ -228,6 +228,9 @@ def main() -> int:
                     help="hmm-states: the training traces (.npz), collected and saved there if missing")
     ap.add_argument("--generalise", action="store_true",
                     help="every planner on passage families it was not tuned on (val seeds)")
+    ap.add_argument("--ompl-log", metavar="FILE",
+                    help="also write the runs as an OMPL benchmark log (ompl_benchmark_statistics.py, "
+                         "Planner Arena); python benchmarks/ompl_log.py converts a saved CSV")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
     quick = "_quick" if args.quick else ""
@@ -265,6 +268,11 @@ def main() -> int:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+    if args.ompl_log:
+        from ompl_log import convert
+
+        for path in convert(RESULTS / f"narrow_passage{suffix}.csv", args.ompl_log, time.perf_counter() - t0):
+            print(f"wrote {path}")
 
     cmd = "python benchmarks/narrow_passage.py" + (" --quick" if args.quick else "")
     settings = ", ".join(f"{p}: {carried(p)}" for p in MODELS)

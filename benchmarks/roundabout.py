@@ -312,6 +312,9 @@ def main() -> int:
     ap.add_argument("--equal-time", action="store_true",
                     help="time split and RRT* at DeRRT*'s planning time (--runs per agent count, default 30)")
     ap.add_argument("--jobs", type=int, default=-1)
+    ap.add_argument("--ompl-log", metavar="FILE",
+                    help="also write the episodes as OMPL benchmark logs, one per agent count (FILE's stem + "
+                         "_N_agents.log); python benchmarks/ompl_log.py converts a saved CSV")
     args = ap.parse_args()
 
     RESULTS.mkdir(exist_ok=True)
@@ -343,6 +346,11 @@ def main() -> int:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
+    if args.ompl_log:
+        from ompl_log import convert
+
+        for path in convert(RESULTS / f"roundabout{suffix}.csv", args.ompl_log, time.perf_counter() - t0):
+            print(f"wrote {path}")
     cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "") \
         + ("" if set(planners) == set(PLANNERS) else f" --planners {args.planners}")
     settings = ", ".join(f"{p} {carried(p)}" for p in MODELS)
