@@ -4,7 +4,7 @@ Problem (as ../shared/tools/ompl_speed.py): an empty 100x100 square, start (5, 5
 goal (95, 95) radius 5, range 28.28 (0.2 x diagonal), goal bias 0.05, k-nearest
 rewiring. Reports the median over seeds of microseconds per iteration at 2k, 10k and
 50k iterations, collision checks per iteration, a profile of one 10k run, and the
-collision backends' per-motion cost on the demo worlds.
+collision backends' per-motion cost on the demo worlds and a MovingAI maze.
 
     python benchmarks/speed.py                    # full: 2k/10k/50k, 3 seeds
     python benchmarks/speed.py --quick            # 2k/10k, 1 seed (about 10 s)
@@ -33,6 +33,7 @@ from derrt.collision import make_checker
 from derrt.envs import demo
 
 RESULTS = Path(__file__).resolve().parent / "results"
+MAZE = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "maze512-8-0.map"
 OMPL_SCRIPT = Path(__file__).resolve().parents[1].parent / "shared" / "tools" / "ompl_speed.py"
 
 
@@ -59,16 +60,19 @@ def profile_run(n: int = 10_000, top: int = 14) -> str:
 
 
 def collision_costs(repeats: int = 300) -> list[dict]:
-    """Per-motion cost of each backend, single calls and batches of 64, on the demo worlds."""
+    """Per-motion cost of each backend, single calls and batches of 64, on the demo worlds
+    and, where the development maps are checked out, a 512 x 512 MovingAI maze."""
     rows = []
     rng = np.random.default_rng(0)
-    for name in ("channel", "maze", "forest"):
-        problem = demo(name).problem
-        w = problem.world
+    worlds = [(name, demo(name).problem.world, demo(name).problem.robot_radius)
+              for name in ("channel", "maze", "forest")]
+    if MAZE.is_file():
+        worlds.append((MAZE.stem, derrt.World.load(MAZE), 0.0))
+    for name, w, radius in worlds:
         a = rng.uniform(w.low, w.high, (64, 2))
         b = np.clip(a + rng.normal(0, 4, (64, 2)), w.low, w.high)
-        for backend in ("vector", "fcl", "auto"):
-            c = make_checker(w, problem.robot_radius, backend)
+        for backend in ("geos", "vector", "fcl"):
+            c = make_checker(w, radius, backend)
             t = time.perf_counter()
             for i in range(repeats):
                 c.motion_valid(a[i % 64], b[i % 64])

@@ -53,7 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--step-size", type=float, default=None,
                    help="steering range (default: the model's, else the instance's or the world's)")
     p.add_argument("--goal-bias", type=float, default=0.05)
-    p.add_argument("--collision", choices=("auto", "vector", "fcl"), default="auto")
+    p.add_argument("--collision", choices=("auto", "geos", "vector", "fcl"), default="auto",
+                   help="collision backend (default auto: GEOS)")
     p.add_argument("--informed", action="store_true",
                    help="Informed RRT*: once a path exists, sample only where it can be improved")
     p.add_argument("--out", default=None, help="write a picture of the tree and path here (PNG)")

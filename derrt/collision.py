@@ -2,18 +2,23 @@
 
 One interface, :class:`CollisionChecker`, answers two questions in batches:
 is a state valid, and is a straight motion valid. A motion is checked *exactly*
-as the swept disc (a capsule), never by sampling points along it. Two backends:
+as the swept disc (a capsule), never by sampling points along it. Three backends:
 
+- :class:`GeosChecker` (``"geos"``, and ``"auto"``) -- GEOS through shapely: the
+  distance from each point or segment to the prepared union of the obstacles. The
+  fastest at every batch size and map size measured (docs/benchmarks.md), so it is
+  the default.
 - :class:`VectorChecker` -- pure NumPy: obstacle boundaries become an edge list, a
   motion collides iff it starts inside an obstacle or passes within
   ``robot_radius`` of an edge. A batch of m motions is one vectorised computation.
 - :class:`FCLChecker` -- python-fcl: obstacles are extruded convex prisms, a motion
   is an FCL capsule (a state a sphere) tested against an AABB-tree manager.
 
-Both count every state and motion they check (``state_checks``, ``motion_checks``).
+All count every state and motion they check (``state_checks``, ``motion_checks``).
 The robot's centre must stay inside the world's bounds (the bounds are the
-configuration space); obstacles are what the disc must keep clear of. Both backends
-count contact within :data:`CONTACT_TOL` of the world's diagonal as a collision.
+configuration space); obstacles are what the disc must keep clear of. Every backend
+counts contact within :data:`CONTACT_TOL` of the world's diagonal as a collision,
+so they agree (tests/test_collision.py checks them against each other).
 """
 
 from __future__ import annotations
@@ -28,14 +33,12 @@ from shapely.geometry import MultiPolygon
 from .exceptions import InvalidInputError
 from .world import World
 
-BACKENDS = ("auto", "vector", "fcl")
+BACKENDS = ("auto", "vector", "fcl", "geos")
 #: Contact tolerance, as a fraction of the world's diagonal: a disc closer than
 #: ``robot_radius + CONTACT_TOL * diagonal`` to an obstacle collides. It makes
 #: touching a collision in both backends despite float rounding, and keeps FCL (whose
 #: internal tolerances are absolute) exact-up-to-tolerance at any world scale.
 CONTACT_TOL = 1e-9
-#: In the "auto" backend, batches at least this large go to NumPy, smaller ones to FCL.
-AUTO_BATCH = 12
 
 
 class CollisionChecker(ABC):
@@ -116,37 +119,14 @@ class CollisionChecker(ABC):
 
 
 def make_checker(world: World, robot_radius: float = 0.0, backend: str = "auto") -> CollisionChecker:
-    """The collision checker named ``backend`` (one of :data:`BACKENDS`)."""
-    if backend == "auto":
-        return AutoChecker(world, robot_radius)
+    """The collision checker named ``backend`` (one of :data:`BACKENDS`; ``"auto"`` is GEOS)."""
+    if backend in ("auto", "geos"):
+        return GeosChecker(world, robot_radius)
     if backend == "vector":
         return VectorChecker(world, robot_radius)
     if backend == "fcl":
         return FCLChecker(world, robot_radius)
     raise InvalidInputError(f"unknown collision backend {backend!r}; valid backends are {BACKENDS!r}")
-
-
-class AutoChecker(CollisionChecker):
-    """Each query to the backend that answers it fastest; both are exact and agree.
-
-    A single motion costs about 14 us through FCL and 45 us through NumPy (mostly
-    per-call overhead), while FCL costs about 11 us per motion at any batch size and
-    NumPy's per-motion cost falls to 2-8 us in large batches; they break even near
-    8-16 motions (docs/benchmarks.md). Smaller batches go to FCL, larger to NumPy.
-    """
-
-    def __init__(self, world: World, robot_radius: float = 0.0) -> None:
-        super().__init__(world, robot_radius)
-        self.vector = VectorChecker(world, robot_radius)
-        self.fcl = FCLChecker(world, robot_radius)
-
-    def _states_clear(self, p: np.ndarray) -> np.ndarray:
-        backend = self.vector if len(p) >= AUTO_BATCH else self.fcl
-        return backend._states_clear(p)
-
-    def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        backend = self.vector if len(a) >= AUTO_BATCH else self.fcl
-        return backend._motions_clear(a, b)
 
 
 # --------------------------------------------------------------------------------------
@@ -209,6 +189,32 @@ class VectorChecker(CollisionChecker):
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         # clear of every edge and starting outside => wholly outside
         return ~(self._inside(a) | self._near_edges(a, b))
+
+
+# --------------------------------------------------------------------------------------
+# GEOS backend
+# --------------------------------------------------------------------------------------
+class GeosChecker(CollisionChecker):
+    """Checks through GEOS (shapely): the distance from each point or segment to the
+    prepared union of the obstacles, against ``robot_radius`` plus the contact tolerance.
+
+    GEOS indexes a prepared geometry's edges, so a query costs about the same on a
+    512 x 512 maze as on a few boxes (docs/benchmarks.md), where the NumPy backend's
+    broad phase grows with the edge count. Python's cost of building one segment is
+    most of a single check.
+    """
+
+    def __init__(self, world: World, robot_radius: float = 0.0) -> None:
+        super().__init__(world, robot_radius)
+        self._union = world.obstacle_union
+        shapely.prepare(self._union)
+        self._clearance = self.robot_radius + CONTACT_TOL * world.diagonal  # d <= this collides
+
+    def _states_clear(self, p: np.ndarray) -> np.ndarray:
+        return ~shapely.dwithin(self._union, shapely.points(p), self._clearance)
+
+    def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return ~shapely.dwithin(self._union, shapely.linestrings(np.stack([a, b], axis=1)), self._clearance)
 
 
 #: Edges per broad-phase group in :class:`VectorChecker`.

@@ -26,19 +26,20 @@ def test_backends_agree_with_each_other_and_with_geos(seed, r):
     rng = np.random.default_rng(seed)
     a = rng.uniform(world.low - 1, world.high + 1, (200, 2))
     b = a + rng.normal(0, 6, (200, 2))
-    results = {name: make_checker(world, r, name).motions_valid(a, b) for name in ("vector", "fcl", "auto")}
+    results = {name: make_checker(world, r, name).motions_valid(a, b)
+               for name in ("vector", "fcl", "geos", "auto")}
     ref = _reference(world, r, a, b)
     for name, got in results.items():
         assert np.array_equal(got, ref), name
     p = rng.uniform(world.low, world.high, (200, 2))
-    states = {name: make_checker(world, r, name).states_valid(p) for name in ("vector", "fcl")}
+    states = {name: make_checker(world, r, name).states_valid(p) for name in ("vector", "fcl", "geos")}
     ref_states = ~shapely.dwithin(shapely.points(p), world.obstacle_union, r) \
         if not world.obstacle_union.is_empty else np.ones(200, bool)
     for name, got in states.items():
         assert np.array_equal(got, ref_states), name
 
 
-@pytest.mark.parametrize("backend", ["vector", "fcl", "auto"])
+@pytest.mark.parametrize("backend", ["vector", "fcl", "geos", "auto"])
 def test_hand_made_cases(backend):
     # a square with a square hole; a disc robot of radius 0.5
     world = World([(0, 20), (0, 20)], [box(5, 5, 15, 15).difference(box(8, 8, 12, 12))])
@@ -54,7 +55,7 @@ def test_hand_made_cases(backend):
 
 def test_a_motion_wholly_inside_an_obstacle_collides():
     world = World([(0, 10), (0, 10)], [box(2, 2, 8, 8)])
-    for backend in ("vector", "fcl"):
+    for backend in ("vector", "fcl", "geos"):
         assert not make_checker(world, 0.0, backend).motion_valid(np.array([4.0, 4.0]), np.array([5.0, 5.0]))
 
 
@@ -93,7 +94,7 @@ def test_unknown_backend_and_bad_radius():
         make_checker(world, -1.0)
 
 
-@pytest.mark.parametrize("backend", ["vector", "fcl", "auto"])
+@pytest.mark.parametrize("backend", ["vector", "fcl", "geos", "auto"])
 def test_contact_is_a_collision_on_slanted_edges(backend):
     tri = shapely.Polygon([(0.3, 0.1), (7.7, 1.9), (3.1, 8.3)])
     world = World([(-1, 10), (-1, 10)], [tri])
@@ -117,7 +118,7 @@ def test_auto_small_batches_agree_with_geos(seed, m):
 
 
 @pytest.mark.parametrize("scale", [1e-8, 1e-3, 1e4, 1e9])
-@pytest.mark.parametrize("backend", ["vector", "fcl"])
+@pytest.mark.parametrize("backend", ["vector", "fcl", "geos"])
 def test_backends_are_exact_at_any_scale(scale, backend):
     world = World([(0, 20 * scale), (0, 20 * scale)], [box(8 * scale, 0, 10 * scale, 12 * scale)])
     c = make_checker(world, 0.5 * scale, backend)
