@@ -39,7 +39,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import parallel, shipped, stopped_early, success_by_time, time_row, time_split
+from common import (
+    add_scheduler,
+    parallel,
+    shipped,
+    stopped_early,
+    success_by_time,
+    time_row,
+    time_split,
+    use_scheduler,
+)
 
 import derrt
 from derrt.collision import make_checker
@@ -264,7 +273,9 @@ def main() -> int:
     ap.add_argument("--ompl-log", metavar="FILE",
                     help="also write the runs as an OMPL benchmark log (ompl_benchmark_statistics.py, "
                          "Planner Arena); python benchmarks/ompl_log.py converts a saved CSV")
+    add_scheduler(ap)
     args = ap.parse_args()
+    use_scheduler(args.scheduler)
     RESULTS.mkdir(exist_ok=True)
     suffix = "_quick" if args.quick else ""
     if args.time_split:

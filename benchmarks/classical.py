@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import parallel, shipped, wilson
+from common import add_scheduler, parallel, shipped, use_scheduler, wilson
 
 import derrt
 from derrt.envs import bug_trap, narrow_passage
@@ -181,7 +181,9 @@ def main() -> int:
     ap.add_argument("--ompl-log", metavar="FILE",
                     help="also write OMPL benchmark logs, one per family and budget: FILE's stem + "
                          "_FAMILY_BUDGET.log (ompl_benchmark_statistics.py reads them)")
+    add_scheduler(ap)
     args = ap.parse_args()
+    use_scheduler(args.scheduler)
     families = {f: (4 if args.quick else FAMILIES[f][0]) for f in args.families.split(",")}
     unknown = [f for f in families if f not in FAMILIES]
     if unknown:

@@ -35,6 +35,28 @@ def parallel(function, calls, n_jobs: int = -1, desc: str = "runs") -> list:
     return list(tqdm(results, total=len(calls), desc=desc, mininterval=2.0, leave=False))
 
 
+def add_scheduler(parser) -> None:
+    """The ``--scheduler ADDRESS`` option every benchmark script takes (see :func:`use_scheduler`)."""
+    parser.add_argument("--scheduler", default=None,
+                        help="run on a Dask cluster: its scheduler's address (tcp://host:8786), or 'local' for a "
+                             "LocalCluster here (pip install \"derrt[dask]\")")
+
+
+def use_scheduler(address: str | None) -> None:
+    """From now until the script exits, every :func:`parallel` call runs on the Dask cluster at
+    ``address`` (derrt.cluster.scale_out); None: local processes."""
+    if address is None:
+        return
+    import atexit
+    from contextlib import ExitStack
+
+    from derrt.cluster import scale_out
+
+    stack = ExitStack()
+    stack.enter_context(scale_out(address))
+    atexit.register(stack.close)
+
+
 def wilson(k: int, n: int) -> tuple[float, float]:
     """The 95% Wilson interval of k successes in n trials."""
     z = 1.96

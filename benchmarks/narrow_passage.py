@@ -33,7 +33,17 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import parallel, shipped, stopped_early, success_by_time, summary, time_row, time_split
+from common import (
+    add_scheduler,
+    parallel,
+    shipped,
+    stopped_early,
+    success_by_time,
+    summary,
+    time_row,
+    time_split,
+    use_scheduler,
+)
 
 import derrt
 from derrt.envs import narrow_passage
@@ -231,7 +241,9 @@ def main() -> int:
     ap.add_argument("--ompl-log", metavar="FILE",
                     help="also write the runs as an OMPL benchmark log (ompl_benchmark_statistics.py, "
                          "Planner Arena); python benchmarks/ompl_log.py converts a saved CSV")
+    add_scheduler(ap)
     args = ap.parse_args()
+    use_scheduler(args.scheduler)
     RESULTS.mkdir(exist_ok=True)
     quick = "_quick" if args.quick else ""
     if args.sweep == "hmm-states":

@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import parallel, shipped, wilson
+from common import add_scheduler, parallel, shipped, use_scheduler, wilson
 
 import derrt
 from derrt.envs import roundabout
@@ -315,7 +315,9 @@ def main() -> int:
     ap.add_argument("--ompl-log", metavar="FILE",
                     help="also write the episodes as OMPL benchmark logs, one per agent count (FILE's stem + "
                          "_N_agents.log); python benchmarks/ompl_log.py converts a saved CSV")
+    add_scheduler(ap)
     args = ap.parse_args()
+    use_scheduler(args.scheduler)
 
     RESULTS.mkdir(exist_ok=True)
     if args.sweep:

@@ -66,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--jobs", type=int, default=-1, help="parallel processes (joblib; default all cores)")
     t.add_argument("--save-traces", default=None, help="also save the traces (.npz)")
     t.add_argument("--from-traces", default=None, help="train on these saved traces instead of collecting them")
+    t.add_argument("--scheduler", default=None,
+                   help="collect the traces on a Dask cluster: its scheduler's address (tcp://host:8786), or "
+                        "'local' for a LocalCluster here (needs pip install \"derrt[dask]\")")
     args = parser.parse_args(argv)
     try:
         if args.command == "train":
@@ -79,11 +82,13 @@ def main(argv: list[str] | None = None) -> int:
 def _train(args: argparse.Namespace) -> int:
     import time
 
+    from .cluster import scale_out
     from .models.training import train
 
     t0 = time.perf_counter()
-    model, traces = train(args.name, args.out, n_traces=args.traces, samples=args.samples,
-                          n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces)
+    with scale_out(args.scheduler):
+        model, traces = train(args.name, args.out, n_traces=args.traces, samples=args.samples,
+                              n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces)
     if hasattr(model, "monitor_"):
         hist = model.monitor_.history
         fit = f"EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}"
