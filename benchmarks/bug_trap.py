@@ -42,6 +42,7 @@ import numpy as np
 from common import (
     add_scheduler,
     parallel,
+    save_rows,
     shipped,
     stopped_early,
     success_by_time,
@@ -309,15 +310,7 @@ def main() -> int:
     # keyed and sorted by instance, so the planners' lists pair up run for run
     by = {p: sorted((r for r in rows if r["planner"] == p), key=lambda r: r["instance"]) for p in PLANNERS}
     assert all([r["instance"] for r in by["RRT*"]] == [r["instance"] for r in by[p]] for p in MODELS)
-    with open(RESULTS / f"bug_trap{suffix}.csv", "w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=list(rows[0]))
-        wr.writeheader()
-        wr.writerows(rows)
-    if args.ompl_log:
-        from ompl_log import convert
-
-        for path in convert(RESULTS / f"bug_trap{suffix}.csv", args.ompl_log, time.perf_counter() - t0):
-            print(f"wrote {path}")
+    save_rows(RESULTS / f"bug_trap{suffix}.csv", rows, args.ompl_log, time.perf_counter() - t0)
     cmd = "python benchmarks/bug_trap.py" + (" --quick" if args.quick else "")
     settings = "; ".join(f"{p}: k = {s.k}, classic weight = {s.classic_weight}, mode {s.mode}"
                          for p, s in ((p, shipped(MODELS[p]).steering_) for p in MODELS))

@@ -31,7 +31,6 @@ OMPL's ``solve``), setup excluded on both sides.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import subprocess
@@ -41,7 +40,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_scheduler, parallel, shipped, use_scheduler, wilson
+from common import add_scheduler, parallel, save_rows, shipped, use_scheduler, wilson
 
 import derrt
 from derrt.envs import bug_trap, narrow_passage
@@ -198,10 +197,7 @@ def main() -> int:
     elapsed = time.perf_counter() - t0
     suffix = "_quick" if args.quick else ""
     RESULTS.mkdir(exist_ok=True)
-    with open(RESULTS / f"classical{suffix}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    save_rows(RESULTS / f"classical{suffix}.csv", rows, args.ompl_log, elapsed)
     cmd = "python benchmarks/classical.py" + (" --quick" if args.quick else "") + \
         (" --ompl-python PY" if args.ompl_python else "")
     lines = ["# derrt's planners beside the classical ones", "",
@@ -211,11 +207,6 @@ def main() -> int:
         for budget in ("samples", "time"):
             lines += table(rows, family, budget)
     (RESULTS / f"classical{suffix}.md").write_text("\n".join(lines))
-    if args.ompl_log:
-        from ompl_log import convert
-
-        for path in convert(RESULTS / f"classical{suffix}.csv", args.ompl_log, elapsed):
-            print(f"wrote {path}")
     print("\n".join(lines))
     return 0
 

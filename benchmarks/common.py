@@ -35,6 +35,22 @@ def parallel(function, calls, n_jobs: int = -1, desc: str = "runs") -> list:
     return list(tqdm(results, total=len(calls), desc=desc, mininterval=2.0, leave=False))
 
 
+def save_rows(path, rows: list[dict], ompl_log: str | None = None, seconds: float = 0.0) -> None:
+    """Write a script's per-run rows as CSV, and with ``ompl_log`` (``--ompl-log FILE``) also as
+    OMPL benchmark logs (benchmarks/ompl_log.py; ``seconds``: the time the runs took)."""
+    import csv
+
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    if ompl_log:
+        from ompl_log import convert
+
+        for log in convert(path, ompl_log, seconds):
+            print(f"wrote {log}")
+
+
 def add_scheduler(parser) -> None:
     """The ``--scheduler ADDRESS`` option every benchmark script takes (see :func:`use_scheduler`)."""
     parser.add_argument("--scheduler", default=None,

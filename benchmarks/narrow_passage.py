@@ -26,7 +26,6 @@ Protocol (docs/benchmarks.md has the figures):
 from __future__ import annotations
 
 import argparse
-import csv
 import statistics
 import sys
 import time
@@ -36,6 +35,7 @@ import numpy as np
 from common import (
     add_scheduler,
     parallel,
+    save_rows,
     shipped,
     stopped_early,
     success_by_time,
@@ -276,15 +276,7 @@ def main() -> int:
     n600 = min(runs, 100)
     at600 = {p: run_all([p], n600, 600, "test", args.jobs) for p in by}
     suffix = "_quick" if args.quick else ""
-    with open(RESULTS / f"narrow_passage{suffix}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    if args.ompl_log:
-        from ompl_log import convert
-
-        for path in convert(RESULTS / f"narrow_passage{suffix}.csv", args.ompl_log, time.perf_counter() - t0):
-            print(f"wrote {path}")
+    save_rows(RESULTS / f"narrow_passage{suffix}.csv", rows, args.ompl_log, time.perf_counter() - t0)
 
     cmd = "python benchmarks/narrow_passage.py" + (" --quick" if args.quick else "")
     settings = ", ".join(f"{p}: {carried(p)}" for p in MODELS)

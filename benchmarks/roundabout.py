@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_scheduler, parallel, shipped, use_scheduler, wilson
+from common import add_scheduler, parallel, save_rows, shipped, use_scheduler, wilson
 
 import derrt
 from derrt.envs import roundabout
@@ -344,15 +344,7 @@ def main() -> int:
     suffix = ("_quick" if args.quick else "") + ("" if set(planners) == set(PLANNERS) else
                                                  "_" + "_".join(p.replace("*", "").replace("/", "-").lower()
                                                                 for p in planners))
-    with open(RESULTS / f"roundabout{suffix}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    if args.ompl_log:
-        from ompl_log import convert
-
-        for path in convert(RESULTS / f"roundabout{suffix}.csv", args.ompl_log, time.perf_counter() - t0):
-            print(f"wrote {path}")
+    save_rows(RESULTS / f"roundabout{suffix}.csv", rows, args.ompl_log, time.perf_counter() - t0)
     cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "") \
         + ("" if set(planners) == set(PLANNERS) else f" --planners {args.planners}")
     settings = ", ".join(f"{p} {carried(p)}" for p in MODELS)
