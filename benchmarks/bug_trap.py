@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 from common import (
-    add_scheduler,
+    add_run_options,
     parallel,
     save_rows,
     shipped,
@@ -271,10 +271,7 @@ def main() -> int:
     ap.add_argument("--no-rrt", action="store_true", help="--sweep: leave out the RRT* row")
     ap.add_argument("--time-split", action="store_true", help="where DeRRT*/GRU's time per iteration goes")
     ap.add_argument("--replot", action="store_true", help="redraw bug_trap_length.png from bug_trap.csv")
-    ap.add_argument("--ompl-log", metavar="FILE",
-                    help="also write the runs as an OMPL benchmark log (ompl_benchmark_statistics.py, "
-                         "Planner Arena); python benchmarks/ompl_log.py converts a saved CSV")
-    add_scheduler(ap)
+    add_run_options(ap)
     args = ap.parse_args()
     use_scheduler(args.scheduler)
     RESULTS.mkdir(exist_ok=True)

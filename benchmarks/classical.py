@@ -40,7 +40,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_scheduler, parallel, save_rows, shipped, use_scheduler, wilson
+from common import add_run_options, parallel, save_rows, shipped, use_scheduler, wilson
 
 import derrt
 from derrt.envs import bug_trap, narrow_passage
@@ -177,10 +177,7 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="4 instances per family")
     ap.add_argument("--families", default=",".join(FAMILIES), help="comma-separated subset of the families")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--ompl-log", metavar="FILE",
-                    help="also write OMPL benchmark logs, one per family and budget: FILE's stem + "
-                         "_FAMILY_BUDGET.log (ompl_benchmark_statistics.py reads them)")
-    add_scheduler(ap)
+    add_run_options(ap)
     args = ap.parse_args()
     use_scheduler(args.scheduler)
     families = {f: (4 if args.quick else FAMILIES[f][0]) for f in args.families.split(",")}

@@ -51,8 +51,13 @@ def save_rows(path, rows: list[dict], ompl_log: str | None = None, seconds: floa
             print(f"wrote {log}")
 
 
-def add_scheduler(parser) -> None:
-    """The ``--scheduler ADDRESS`` option every benchmark script takes (see :func:`use_scheduler`)."""
+def add_run_options(parser) -> None:
+    """The options every benchmark script takes: ``--ompl-log FILE`` (:func:`save_rows`) and
+    ``--scheduler ADDRESS`` (:func:`use_scheduler`)."""
+    parser.add_argument("--ompl-log", metavar="FILE",
+                        help="also write the runs as OMPL benchmark logs, for ompl_benchmark_statistics.py and "
+                             "Planner Arena (one log per experiment, see benchmarks/ompl_log.py; it also "
+                             "converts a saved CSV)")
     parser.add_argument("--scheduler", default=None,
                         help="run on a Dask cluster: its scheduler's address (tcp://host:8786), or 'local' for a "
                              "LocalCluster here (pip install \"derrt[dask]\")")

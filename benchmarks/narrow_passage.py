@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 from common import (
-    add_scheduler,
+    add_run_options,
     parallel,
     save_rows,
     shipped,
@@ -238,10 +238,7 @@ def main() -> int:
                     help="hmm-states: the training traces (.npz), collected and saved there if missing")
     ap.add_argument("--generalise", action="store_true",
                     help="every planner on passage families it was not tuned on (val seeds)")
-    ap.add_argument("--ompl-log", metavar="FILE",
-                    help="also write the runs as an OMPL benchmark log (ompl_benchmark_statistics.py, "
-                         "Planner Arena); python benchmarks/ompl_log.py converts a saved CSV")
-    add_scheduler(ap)
+    add_run_options(ap)
     args = ap.parse_args()
     use_scheduler(args.scheduler)
     RESULTS.mkdir(exist_ok=True)

@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_scheduler, parallel, save_rows, shipped, use_scheduler, wilson
+from common import add_run_options, parallel, save_rows, shipped, use_scheduler, wilson
 
 import derrt
 from derrt.envs import roundabout
@@ -312,10 +312,7 @@ def main() -> int:
     ap.add_argument("--equal-time", action="store_true",
                     help="time split and RRT* at DeRRT*'s planning time (--runs per agent count, default 30)")
     ap.add_argument("--jobs", type=int, default=-1)
-    ap.add_argument("--ompl-log", metavar="FILE",
-                    help="also write the episodes as OMPL benchmark logs, one per agent count (FILE's stem + "
-                         "_N_agents.log); python benchmarks/ompl_log.py converts a saved CSV")
-    add_scheduler(ap)
+    add_run_options(ap)
     args = ap.parse_args()
     use_scheduler(args.scheduler)
 
