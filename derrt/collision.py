@@ -210,6 +210,18 @@ class GeosChecker(CollisionChecker):
         shapely.prepare(self._union)
         self._clearance = self.robot_radius + CONTACT_TOL * world.diagonal  # d <= this collides
 
+    def motion_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """One motion, the planner's steer check: most of its cost is Python's, so it builds the
+        segment directly and asks the cheap ``intersects`` first (a segment that meets an
+        obstacle collides whatever the tolerance; in a cluttered map most steer checks fail)."""
+        self.motion_checks += 1
+        if not (self._point_in_bounds(a) and self._point_in_bounds(b)):
+            return False
+        if not self._has_obstacles:
+            return True
+        segment = shapely.linestrings(np.array([a, b]))
+        return not (self._union.intersects(segment) or shapely.dwithin(self._union, segment, self._clearance))
+
     def _states_clear(self, p: np.ndarray) -> np.ndarray:
         return ~shapely.dwithin(self._union, shapely.points(p), self._clearance)
 
