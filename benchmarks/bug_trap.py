@@ -41,6 +41,8 @@ from pathlib import Path
 import numpy as np
 from common import (
     add_run_options,
+    fmt,
+    mean_ci,
     parallel,
     save_rows,
     shipped,
@@ -109,20 +111,6 @@ def run_all(planners, runs: int, budgets: list[int], split: str, n_jobs: int, ov
 def costs_at(rows: list[dict], b: int) -> np.ndarray:
     """Per run: the best cost after ``b`` samples (inf if unsolved)."""
     return np.array([float(r[f"cost@{b}"]) if r[f"cost@{b}"] != "" else math.inf for r in rows])
-
-
-def mean_ci(x: np.ndarray) -> tuple[float, float]:
-    """Mean and the half-width of its 95% t-interval (nan for fewer than 2 values)."""
-    from scipy import stats
-
-    x = x[np.isfinite(x)]
-    if len(x) < 2:
-        return (float(x.mean()) if len(x) else math.nan), math.nan
-    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-
-
-def fmt(m: float, h: float) -> str:
-    return "—" if math.isnan(m) else f"{m:.2f} ± {h:.2f}"
 
 
 def leaked_traces(test_runs: int) -> tuple[int, int]:

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import subprocess
 import sys
 import tempfile
@@ -40,7 +39,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_run_options, parallel, save_rows, shipped, use_scheduler, wilson
+from common import add_run_options, fmt, mean_ci, parallel, save_rows, shipped, use_scheduler, wilson
 
 import derrt
 from derrt.envs import bug_trap, narrow_passage
@@ -149,14 +148,6 @@ def table(rows: list[dict], family: str, budget: str) -> list[str]:
              "planner solved, mean ± 95% t-interval):", "",
              "| planner | solved | cost (all solved by each) | cost (common) | median time | median samples |",
              "|---|---:|---:|---:|---:|---:|"]
-    from scipy import stats as st
-
-    def mean_ci(x):
-        x = np.asarray(x, float)
-        if len(x) < 2:
-            return f"{x.mean():.2f}" if len(x) else "—"
-        return f"{x.mean():.2f} ± {st.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)):.2f}"
-
     for p in planners:
         runs = [by[p][i] for i in range(n) if i in by[p]]
         k = sum(r["solved"] for r in runs)
@@ -164,8 +155,8 @@ def table(rows: list[dict], family: str, budget: str) -> list[str]:
         solved_costs = [r["cost"] for r in runs if r["solved"]]
         common_costs = [by[p][i]["cost"] for i in common if by[p][i]["solved"]]
         samples = [r["samples"] for r in runs if r["samples"] is not None]
-        lines.append(f"| {p} | {k}/{len(runs)} ({100 * lo:.0f}–{100 * hi:.0f}%) | {mean_ci(solved_costs)} "
-                     f"| {mean_ci(common_costs) if p != 'OMPL RRTConnect' else '—'} "
+        lines.append(f"| {p} | {k}/{len(runs)} ({100 * lo:.0f}–{100 * hi:.0f}%) | {fmt(*mean_ci(solved_costs))} "
+                     f"| {fmt(*mean_ci(common_costs)) if p != 'OMPL RRTConnect' else '—'} "
                      f"| {1000 * float(np.median([r['time_s'] for r in runs])):.0f} ms "
                      f"| {int(np.median(samples)) if samples else '—'} |")
     return lines + [""]

@@ -78,6 +78,24 @@ def use_scheduler(address: str | None) -> None:
     atexit.register(stack.close)
 
 
+def mean_ci(x: np.ndarray) -> tuple[float, float]:
+    """Mean of the finite values and the half-width of its 95% t-interval (nan for fewer than 2)."""
+    from scipy import stats
+
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) < 2:
+        return (float(x.mean()) if len(x) else math.nan), math.nan
+    return float(x.mean()), float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def fmt(m: float, h: float) -> str:
+    """``mean ± half-width``; the mean alone when there is no interval, a dash when no value."""
+    if math.isnan(m):
+        return "—"
+    return f"{m:.2f}" if math.isnan(h) else f"{m:.2f} ± {h:.2f}"
+
+
 def wilson(k: int, n: int) -> tuple[float, float]:
     """The 95% Wilson interval of k successes in n trials."""
     z = 1.96

@@ -98,7 +98,7 @@ class CollisionChecker(ABC):
             return False
         if not self._has_obstacles:
             return True
-        return bool(self._motions_clear(a[None], b[None])[0])
+        return self._motion_clear(a, b)
 
     def _in_bounds(self, p: np.ndarray) -> np.ndarray:
         return ((p >= self._low) & (p <= self._high)).all(axis=-1)
@@ -116,6 +116,10 @@ class CollisionChecker(ABC):
     @abstractmethod
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """In-bounds motions -> the swept disc touches no obstacle."""
+
+    def _motion_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """One in-bounds motion; a backend whose single check can skip batch work overrides it."""
+        return bool(self._motions_clear(a[None], b[None])[0])
 
 
 def make_checker(world: World, robot_radius: float = 0.0, backend: str = "auto") -> CollisionChecker:
@@ -210,15 +214,10 @@ class GeosChecker(CollisionChecker):
         shapely.prepare(self._union)
         self._clearance = self.robot_radius + CONTACT_TOL * world.diagonal  # d <= this collides
 
-    def motion_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
+    def _motion_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
         """One motion, the planner's steer check: most of its cost is Python's, so it builds the
         segment directly and asks the cheap ``intersects`` first (a segment that meets an
         obstacle collides whatever the tolerance; in a cluttered map most steer checks fail)."""
-        self.motion_checks += 1
-        if not (self._point_in_bounds(a) and self._point_in_bounds(b)):
-            return False
-        if not self._has_obstacles:
-            return True
         segment = shapely.linestrings(np.array([a, b]))
         return not (self._union.intersects(segment) or shapely.dwithin(self._union, segment, self._clearance))
 

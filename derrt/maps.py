@@ -115,10 +115,10 @@ def read_movingai(path: str | Path) -> np.ndarray:
         rows.pop()
     if len(rows) != height:
         raise InvalidInputError(f"{str(path)!r} says height {height} but has {len(rows)} map rows")
-    chars = np.array([list(row) for row in rows]) if all(len(r) == width for r in rows) else None
-    if chars is None:
-        i = next(i for i, r in enumerate(rows) if len(r) != width)
-        raise InvalidInputError(f"{str(path)!r} says width {width} but map row {i} has {len(rows[i])} cells")
+    bad = next((i for i, r in enumerate(rows) if len(r) != width), None)
+    if bad is not None:
+        raise InvalidInputError(f"{str(path)!r} says width {width} but map row {bad} has {len(rows[bad])} cells")
+    chars = np.array([list(row) for row in rows])
     blocked = np.isin(chars, list(MOVINGAI_BLOCKED))
     unknown = ~blocked & ~np.isin(chars, list(MOVINGAI_FREE))
     if unknown.any():
