@@ -230,6 +230,12 @@ class NearestLookahead:
     def __len__(self) -> int:
         return len(self.queries)
 
+    @property
+    def at_snapshot(self) -> np.ndarray:
+        """Each query's nearest point among those in the index when the lookahead was made
+        (``nearest(j)`` differs only where a point added since is nearer)."""
+        return self._idx
+
     def nearest(self, j: int) -> int:
         """Index of the point nearest to ``queries[j]`` in the index as it is now."""
         n = len(self._index)

@@ -23,7 +23,7 @@ from .exceptions import InvalidInputError, InvalidTypeError
 from .informed import InformedSampler
 from .neighbors import IncrementalKDTree
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
-from .steering import Steer, check_mode
+from .steering import Steer, check_mode, steer_points
 from .tree import SearchTree
 
 #: Default steering range as a fraction of the world's diagonal (OMPL's default range is 0.2x the maximum extent).
@@ -203,6 +203,10 @@ class RRTStar:
         steer = self.steer
         steer.bind(tree, self.step_size, steer_rng, p)
         tracks = steer.tracks_nodes
+        # the classic steer is a pure function of the nearest node and the sample, so a
+        # chunk's steers can be computed and checked together ahead of the loop, and
+        # redone one by one only where a node added in the meantime is nearer
+        speculative = type(steer) is Steer
         if tracks:
             steer.node_added(tree, 0)
 
@@ -240,6 +244,11 @@ class RRTStar:
             else:
                 x_rands = draw_samples(sample_rng, SAMPLE_CHUNK, low, high, p.goal, cfg.goal_bias)[:m]
             lookahead = index.lookahead(x_rands)
+            if speculative:   # the chunk's steers and their checks from the tree as it is, in one batch
+                guess = lookahead.at_snapshot[:m]
+                guess_new = steer_points(tree.nodes[guess], x_rands[:m], step)
+                guess_ok = checker.motions_valid(tree.nodes[guess], guess_new).tolist()
+                guess = guess.tolist()
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:
                     break
@@ -248,9 +257,13 @@ class RRTStar:
                     next_checkpoint = pending.pop() if pending else -1
                 samples += 1
                 i_near = lookahead.nearest(j)
-                x_new = steer.propose(tree, i_near, x_rands[j])
                 x_near = tree.nodes[i_near]
-                if not motion_valid(x_near, x_new):
+                if speculative and i_near == guess[j]:   # no node added since is nearer: the guess holds
+                    x_new, ok = guess_new[j], guess_ok[j]
+                else:
+                    x_new = steer.propose(tree, i_near, x_rands[j])
+                    ok = motion_valid(x_near, x_new)
+                if not ok:
                     rejected += 1
                     continue
                 valid += 1

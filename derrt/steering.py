@@ -8,6 +8,7 @@ on the tree. :class:`Steer` is the classic RRT* steer and keeps no state.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import TYPE_CHECKING
 
@@ -62,12 +63,32 @@ class Steer:
 
 
 def steer_point(x_near: np.ndarray, x_rand: np.ndarray, step_size: float) -> np.ndarray:
-    """``mu``: the point at most ``step_size`` from ``x_near`` on the way to ``x_rand``."""
+    """``mu``: the point at most ``step_size`` from ``x_near`` on the way to ``x_rand``.
+
+    The length is summed coordinate by coordinate, in the same floating-point
+    operations as :func:`steer_points`, so the two agree bit for bit."""
     diff = x_rand - x_near
-    dist = float(np.sqrt(diff @ diff))
+    d = diff.tolist()
+    d2 = d[0] * d[0]
+    for v in d[1:]:
+        d2 += v * v
+    dist = math.sqrt(d2)
     if dist <= step_size:
         return x_rand.copy()
     return x_near + diff * (step_size / dist)
+
+
+def steer_points(x_near: np.ndarray, x_rand: np.ndarray, step_size: float) -> np.ndarray:
+    """:func:`steer_point` for (m, d) rows at once (the same numbers)."""
+    diff = x_rand - x_near
+    d2 = diff[:, 0] * diff[:, 0]
+    for c in range(1, diff.shape[1]):
+        d2 = d2 + diff[:, c] * diff[:, c]
+    dist = np.sqrt(d2)
+    out = x_rand.copy()
+    far = dist > step_size
+    out[far] = x_near[far] + diff[far] * (step_size / dist[far])[:, None]
+    return out
 
 
 class ModelSteer(Steer):

@@ -52,6 +52,37 @@ def test_same_tree_as_the_reference_implementation(seed):
     np.testing.assert_allclose(result.tree.costs, costs, rtol=1e-12)
 
 
+class OneByOneSteer(Steer):
+    """The classic steer under another type: the planner steers and checks it one sample at a time."""
+
+
+@given(seed=st.integers(0, 100_000), radius=st.sampled_from([0.0, 0.5]), samples=st.integers(1, 600),
+       step=st.sampled_from([2.0, 5.0, 40.0]), informed=st.booleans())
+def test_the_batched_classic_steer_builds_the_one_by_one_tree(seed, radius, samples, step, informed):
+    # the classic steer's chunk is steered and checked ahead of the loop; the tree must be
+    # the one the sample-by-sample loop builds, bit for bit
+    problem = random_problem(seed, radius)
+    kwargs = {"max_samples": samples, "seed": seed, "step_size": step, "informed": informed}
+    batched = derrt.plan(problem, steer=Steer(), **kwargs)
+    one_by_one = derrt.plan(problem, steer=OneByOneSteer(), **kwargs)
+    np.testing.assert_array_equal(batched.tree.nodes, one_by_one.tree.nodes)
+    np.testing.assert_array_equal(batched.tree.parents, one_by_one.tree.parents)
+    np.testing.assert_array_equal(batched.tree.costs, one_by_one.tree.costs)
+    assert (batched.stats.valid_moves, batched.stats.rejected_moves) == \
+        (one_by_one.stats.valid_moves, one_by_one.stats.rejected_moves)
+
+
+def test_steer_points_matches_steer_point_bit_for_bit():
+    from derrt.steering import steer_point, steer_points
+
+    rng = np.random.default_rng(0)
+    for dim in (2, 3, 7):
+        a, b = rng.normal(0, 10, (500, dim)), rng.normal(0, 10, (500, dim))
+        many = steer_points(a, b, 3.0)
+        np.testing.assert_array_equal(many, np.array([steer_point(x, y, 3.0) for x, y in zip(a, b)]))
+        assert (np.linalg.norm(many - a, axis=1) <= 3.0 + 1e-12).all()
+
+
 def test_deterministic_for_a_seed_and_different_across_seeds():
     problem = random_problem(5)
     a, b = (derrt.plan(problem, max_samples=500, seed=11) for _ in range(2))
