@@ -58,9 +58,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--informed", action="store_true",
                    help="Informed RRT*: once a path exists, sample only where it can be improved")
     p.add_argument("--out", default=None, help="write a picture of the tree and path here (PNG)")
-    t = sub.add_parser("train", help="retrain a shipped model from scratch")
+    t = sub.add_parser("train", help="retrain a shipped model from scratch, or on your own maps")
     t.add_argument("name", help="the model's name, e.g. narrow_passage_hmm")
     t.add_argument("--out", default=None, help="where to save it (default: inside the package)")
+    t.add_argument("--maps", default=None,
+                   help="train on your own map files instead (a folder of .map/.yaml/.png/.pgm/.ppm/.json; "
+                        "occupancy_gru only; needs --out)")
+    t.add_argument("--resolution", type=float, default=None,
+                   help="with --maps: world units per map cell (default: 1, or what a ROS YAML says)")
+    t.add_argument("--distance", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
+                   help="with --maps: how far apart the training queries' start and goal are, in world units "
+                        "(default 30 100, as the procedural maps)")
     t.add_argument("--traces", type=int, default=None, help="training traces (default: the recipe's)")
     t.add_argument("--samples", type=int, default=None, help="RRT* iterations per trace (default: the recipe's)")
     t.add_argument("--jobs", type=int, default=-1, help="parallel processes (joblib; default all cores)")
@@ -88,13 +96,16 @@ def _train(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with scale_out(args.scheduler):
         model, traces = train(args.name, args.out, n_traces=args.traces, samples=args.samples,
-                              n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces)
+                              n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces,
+                              maps=args.maps, resolution=args.resolution,
+                              distance=None if args.distance is None else tuple(args.distance))
     if hasattr(model, "monitor_"):
         hist = model.monitor_.history
         fit = f"EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}"
     else:
         fit = f"{len(model.history_)} epochs, best validation log-density {-model.best_val_nll_:.3f} per step"
-    print(f"trained {args.name} on {len(traces)} traces ({sum(len(p) for p in traces.paths)} points) in "
+    where = f" on {len(traces.source['maps'])} map files" if traces.env == "maps" else ""
+    print(f"trained {args.name} on {len(traces)} traces{where} ({sum(len(p) for p in traces.paths)} points) in "
           f"{time.perf_counter() - t0:.1f}s; {fit}")
     return 0
 

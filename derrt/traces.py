@@ -16,6 +16,7 @@ inside a ``dask.distributed.Client`` (or ``backend="ray"`` after
 
 from __future__ import annotations
 
+import json
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +41,8 @@ class TraceSet:
     holds more integers per trace where the seed alone does not say which problem
     a trace solves: for ``"roundabout"`` traces (:func:`collect_episode_traces`),
     ``n_agents`` and ``t0``, the time step whose snapshot the trace starts from.
+    ``source`` describes the instances of ``"maps"`` traces, which come from a user's
+    map files (:class:`derrt.envs.map_files.MapQueries`, its ``to_dict()``).
     """
 
     env: str
@@ -49,6 +52,7 @@ class TraceSet:
     step_size: float
     meta: dict = field(default_factory=dict)
     columns: dict[str, list[int]] = field(default_factory=dict)
+    source: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -68,13 +72,14 @@ class TraceSet:
 
             scenario = roundabout(int(self.columns["n_agents"][i]), self.split, self.seeds[i])
             return scenario.snapshot(int(self.columns["t0"][i]), self.paths[i][0])
-        return ENVS[self.env](self.split, self.seeds[i]).problem
+        return _scenarios(self.env, self.source)(self.split, self.seeds[i]).problem
 
     def save(self, path: str | Path) -> None:
         x, lengths = self.concatenated()
         columns = {f"column_{k}": np.asarray(v, dtype=np.int64) for k, v in self.columns.items()}
         np.savez_compressed(path, format=TRACE_FORMAT, env=self.env, split=self.split, points=x,
-                            lengths=lengths, seeds=np.asarray(self.seeds), step_size=self.step_size, **columns)
+                            lengths=lengths, seeds=np.asarray(self.seeds), step_size=self.step_size,
+                            source=json.dumps(self.source), **columns)
 
     @classmethod
     def load(cls, path: str | Path) -> TraceSet:
@@ -85,8 +90,9 @@ class TraceSet:
                 lengths = f["lengths"]
                 paths = np.split(f["points"], np.cumsum(lengths)[:-1])
                 columns = {k[7:]: f[k].tolist() for k in f.files if k.startswith("column_")}
+                source = json.loads(str(f["source"])) if "source" in f.files else {}
                 return cls(str(f["env"]), str(f["split"]), paths, f["seeds"].tolist(), float(f["step_size"]),
-                           columns=columns)
+                           columns=columns, source=source)
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             if isinstance(exc, InvalidInputError):
                 raise
@@ -118,8 +124,17 @@ def resample_path(path: np.ndarray, step: float, motion_valid) -> np.ndarray:
     return np.asarray(out)
 
 
-def _one_trace(env: str, split: str, seed: int, samples: int) -> np.ndarray | None:
-    scenario = ENVS[env](split, seed)
+def _scenarios(env: str, source: dict):
+    """The ``(split, seed) -> Scenario`` generator of a trace set's instances."""
+    if env == "maps":
+        from .envs.map_files import MapQueries
+
+        return MapQueries.from_dict(source)
+    return ENVS[env]
+
+
+def _one_trace(env, split: str, seed: int, samples: int) -> np.ndarray | None:
+    scenario = (ENVS[env] if isinstance(env, str) else env)(split, seed)
     result = plan(scenario.problem, max_samples=samples, step_size=scenario.step_size, seed=seed)
     if not result.solved:
         return None
@@ -128,14 +143,28 @@ def _one_trace(env: str, split: str, seed: int, samples: int) -> np.ndarray | No
     return resample_path(result.path, scenario.step_size, checker.motion_valid)
 
 
-def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000, seed: int = 0,
+def collect_traces(env, n: int, split: str = "train", samples: int = 10_000, seed: int = 0,
                    n_jobs: int = -1, progress: bool = True) -> TraceSet:
-    """Plan instances ``seed, seed + 1, ...`` of ``env`` until ``n`` are solved; keep their paths."""
-    if env not in ENVS:
+    """Plan instances ``seed, seed + 1, ...`` of ``env`` until ``n`` are solved; keep their paths.
+
+    ``env`` names a built-in generator (``derrt.envs.ENVS``) or is a
+    :class:`~derrt.envs.map_files.MapQueries` over a user's map files (the traces'
+    ``env`` is then ``"maps"``).
+    """
+    from .envs.map_files import MapQueries
+
+    if isinstance(env, MapQueries):
+        return _collect(env, "maps", env.to_dict(), n, split, samples, seed, n_jobs, progress)
+    if not isinstance(env, str) or env not in ENVS:
         raise InvalidInputError(f"unknown environment {env!r}; valid environments are {sorted(ENVS)!r}")
     if env == "roundabout":
         raise InvalidInputError("the roundabout's agents move: its traces come from whole episodes, "
                                 "derrt.traces.collect_episode_traces(n_maps, agents=...)")
+    return _collect(env, env, {}, n, split, samples, seed, n_jobs, progress)
+
+
+def _collect(env, name: str, source: dict, n: int, split: str, samples: int, seed: int, n_jobs: int,
+             progress: bool) -> TraceSet:
     _validate.integer("n", n, minimum=1)
     _validate.integer("samples", samples, minimum=1)
     _validate.integer("seed", seed, minimum=0)
@@ -144,13 +173,13 @@ def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000
 
     paths, seeds = [], []
     next_seed, attempts = seed, 0
-    bar = tqdm(total=n, desc=f"traces {env}/{split}", disable=not progress)
+    bar = tqdm(total=n, desc=f"traces {name}/{split}", disable=not progress)
     while len(paths) < n:
         batch = list(range(next_seed, next_seed + max(n - len(paths), 1)))
         next_seed += len(batch)
         attempts += len(batch)
         if attempts > 20 * n:
-            raise InvalidInputError(f"only {len(paths)} of {attempts} {env} instances were solved "
+            raise InvalidInputError(f"only {len(paths)} of {attempts} {name} instances were solved "
                                     f"with {samples} samples; raise samples")
         results = Parallel(n_jobs=n_jobs)(delayed(_one_trace)(env, split, s, samples) for s in batch)
         for s, p in zip(batch, results):
@@ -159,8 +188,9 @@ def collect_traces(env: str, n: int, split: str = "train", samples: int = 10_000
                 seeds.append(s)
                 bar.update(1)
     bar.close()
-    step = ENVS[env](split, seeds[0]).step_size
-    return TraceSet(env, split, paths, seeds, float(step), {"samples": samples, "attempts": attempts})
+    step = _scenarios(name, source)(split, seeds[0]).step_size
+    return TraceSet(name, split, paths, seeds, float(step), {"samples": samples, "attempts": attempts},
+                    source=source)
 
 
 def _episode_traces(n_agents: int, split: str, seed: int, samples_per_step: int, every: int,

@@ -45,6 +45,10 @@ class World:
         #: (the cells of an occupancy grid); None: a collision backend that needs convex
         #: pieces triangulates the union itself.
         self.convex_pieces: tuple[BaseGeometry, ...] | None = None
+        #: The occupancy grid (row 0 at the lower y, True = blocked) and its cell size,
+        #: for worlds built from one (:meth:`from_occupancy`); None otherwise.
+        self.grid: np.ndarray | None = None
+        self.cell_size: float | None = None
 
     # -- geometry -------------------------------------------------------------------
     @property
@@ -114,6 +118,8 @@ class World:
         bounds = [(ox, ox + nx * res), (oy, oy + ny * res)]
         world = cls(bounds, _polygons([shapely.union_all(rects)] if rects else []))
         world.convex_pieces = tuple(rects)
+        world.grid, world.cell_size = g.copy(), res
+        world.grid.flags.writeable = False
         return world
 
     @classmethod

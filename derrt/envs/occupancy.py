@@ -10,7 +10,9 @@ instance is a 128 x 128 grid at one cell per unit, of one of three kinds:
 - ``maze``: a perfect maze (randomised depth-first search) with corridors 3, 4, 6 or 8
   cells wide and walls 1-2 cells thick, like MovingAI's mazes at other scales.
 
-The grid is then turned by a random multiple of 90 degrees and maybe mirrored. Start
+Half the maps are drawn at half size and scaled up 2x (each cell becomes 2 x 2), so
+the same layouts come with twice the radii, rooms, corridors and wall thickness. The
+grid is then turned by a random multiple of 90 degrees and maybe mirrored. Start
 and goal are free cell centres 30-100 units apart in the same 4-connected free region
 (a point robot cannot pass between two cells that touch at a corner: touching
 collides). Splits draw from disjoint random streams.
@@ -19,17 +21,19 @@ collides). Splits draw from disjoint random streams.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from .. import _validate
 from ..exceptions import InvalidInputError
 from ..problem import Problem
 from ..world import World
+from .map_files import free_query
 from .narrow_passage import split_rng
 from .scenario import Scenario
 
 SIZE = 128
 KINDS = ("forest", "rooms", "maze")
+#: Scale factors a map is drawn at (at SIZE // scale cells, then each cell repeated scale x scale).
+SCALES = (1, 2)
 STEP_SIZE = 4.0
 GOAL_RADIUS = 2.0
 #: Start-goal distance range, in units.
@@ -43,7 +47,9 @@ def occupancy_map(split: str = "test", seed: int = 0, *, kind: str | None = None
     if kind is not None and kind not in KINDS:
         raise InvalidInputError(f"unknown map kind {kind!r}; valid kinds are {KINDS!r}")
     kind = kind or drawn
-    grid = {"forest": _forest, "rooms": _rooms, "maze": _maze}[kind](rng)
+    scale = int(rng.choice(SCALES))
+    grid = {"forest": _forest, "rooms": _rooms, "maze": _maze}[kind](rng, SIZE // scale)
+    grid = np.kron(grid, np.ones((scale, scale), bool)) if scale > 1 else grid
     grid = np.rot90(grid, int(rng.integers(4)))
     if rng.random() < 0.5:
         grid = grid[:, ::-1]
@@ -51,16 +57,16 @@ def occupancy_map(split: str = "test", seed: int = 0, *, kind: str | None = None
     start, goal = _query(grid, rng)
     problem = Problem(World.from_occupancy(grid), start, goal, goal_radius=GOAL_RADIUS)
     meta = {"split": split, "seed": _validate.integer("seed", seed, minimum=0), "kind": kind,
-            "blocked_fraction": round(float(grid.mean()), 4)}
+            "scale": scale, "blocked_fraction": round(float(grid.mean()), 4)}
     return Scenario(f"occupancy/{split}/{seed}", problem, step_size=STEP_SIZE, metadata=meta)
 
 
-def _forest(rng: np.random.Generator) -> np.ndarray:
-    yy, xx = np.mgrid[0:SIZE, 0:SIZE] + 0.5           # cell centres
-    grid = np.zeros((SIZE, SIZE), bool)
+def _forest(rng: np.random.Generator, size: int) -> np.ndarray:
+    yy, xx = np.mgrid[0:size, 0:size] + 0.5           # cell centres
+    grid = np.zeros((size, size), bool)
     target = rng.uniform(0.08, 0.30)
     while grid.mean() < target:
-        cx, cy = rng.uniform(0, SIZE, 2)
+        cx, cy = rng.uniform(0, size, 2)
         if rng.random() < 0.5:
             r = rng.uniform(2.0, 8.0)
             grid |= (xx - cx) ** 2 + (yy - cy) ** 2 <= r * r
@@ -73,11 +79,11 @@ def _forest(rng: np.random.Generator) -> np.ndarray:
     return grid
 
 
-def _rooms(rng: np.random.Generator) -> np.ndarray:
+def _rooms(rng: np.random.Generator, size: int) -> np.ndarray:
     room, wall = int(rng.integers(14, 33)), int(rng.integers(1, 3))
-    n = max(2, SIZE // room)
-    edges = np.linspace(0, SIZE, n + 1).round().astype(int)
-    grid = np.zeros((SIZE, SIZE), bool)
+    n = max(2, size // room)
+    edges = np.linspace(0, size, n + 1).round().astype(int)
+    grid = np.zeros((size, size), bool)
     for e in edges[1:-1]:                                # interior walls
         grid[e - wall // 2:e - wall // 2 + wall, :] = True
         grid[:, e - wall // 2:e - wall // 2 + wall] = True
@@ -97,11 +103,11 @@ def _rooms(rng: np.random.Generator) -> np.ndarray:
     return grid
 
 
-def _maze(rng: np.random.Generator) -> np.ndarray:
+def _maze(rng: np.random.Generator, size: int) -> np.ndarray:
     width, wall = int(rng.choice([3, 4, 6, 8])), int(rng.integers(1, 3))
     pitch = width + wall
-    n = (SIZE - wall) // pitch
-    grid = np.ones((SIZE, SIZE), bool)
+    n = (size - wall) // pitch
+    grid = np.ones((size, size), bool)
 
     def open_cell(r, c):
         y, x = wall + r * pitch, wall + c * pitch
@@ -149,11 +155,7 @@ def _spanning_tree(rng: np.random.Generator, rows: int, cols: int) -> list[Edge]
 
 def _query(grid: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Start and goal: free cell centres in one 4-connected region, DISTANCE apart."""
-    labels, _ = ndimage.label(~grid)
-    free = np.argwhere(~grid)
-    for _ in range(1000):
-        i, j = rng.integers(len(free), size=2)
-        s, g = free[i][::-1] + 0.5, free[j][::-1] + 0.5          # (row, col) -> (x, y)
-        if labels[tuple(free[i])] == labels[tuple(free[j])] and DISTANCE[0] <= np.hypot(*(g - s)) <= DISTANCE[1]:
-            return s, g
-    raise InvalidInputError("no start and goal could be placed on this map")  # pragma: no cover
+    query = free_query(grid, rng, DISTANCE)
+    if query is None:  # pragma: no cover
+        raise InvalidInputError("no start and goal could be placed on this map")
+    return query

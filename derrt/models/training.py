@@ -52,6 +52,13 @@ def _bug_trap_gru_paper():
     return GRUSteering(LocalPatch(21), epochs=60, patience=8, seed=0)
 
 
+def _occupancy_gru():
+    from ..observers import LocalPatch
+    from .gru import GRUSteering
+
+    return GRUSteering(LocalPatch(21, goal=True), epochs=60, patience=8, seed=0)
+
+
 def _roundabout_gru():
     from .multiagent import AgentsGRUSteering
 
@@ -75,6 +82,9 @@ class Recipe:
     #: split by the sweep named in ``tuned_by``; the step size is the training step
     steering: dict
     tuned_by: str
+    #: whether ``train(..., maps=DIR)`` may retrain it on a user's map files (a model
+    #: that sees only the occupancy raster and the way to the goal)
+    maps: bool = False
 
 
 RECIPES = {
@@ -102,6 +112,11 @@ RECIPES = {
                                  "traces", _bug_trap_gru_paper,
                                  {"k": 40, "classic_weight": 0.2, "mode": "candidates"},
                                  "python benchmarks/bug_trap.py --sweep --model bug_trap_gru_paper"),
+    "occupancy_gru": Recipe("occupancy", 1000, 10_000,
+                            "CNN-GRU 2x32 over 21x21 patches and the way to the goal, 1,000 RRT* traces of "
+                            "10k iterations on procedural forests, rooms and mazes", _occupancy_gru,
+                            {"k": 40, "classic_weight": 0.0, "mode": "candidates"},
+                            "python benchmarks/maps.py --sweep", maps=True),
     "roundabout_gru": Recipe("roundabout", 200, 100,
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
                              "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)",
@@ -125,21 +140,52 @@ def recipe_steering(name: str, model) -> SteeringSettings:
 
 def train(name: str, out: str | Path | None = None, *, n_traces: int | None = None,
           samples: int | None = None, n_jobs: int = -1, progress: bool = True, traces_out=None,
-          traces_in=None):
+          traces_in=None, maps=None, resolution: float | None = None,
+          distance: tuple[float, float] | None = None):
     """Retrain the shipped model ``name`` from scratch; save it to ``out`` (default: in the package).
 
     ``traces_in`` reuses a trace file saved by an earlier run (``traces_out``) instead
     of collecting the traces again; it must come from the recipe's environment's
-    training split.
+    training split (or from map files, for a recipe that trains on them).
+
+    ``maps`` (a folder of map files or a list of them; ``resolution`` as for
+    :meth:`derrt.World.load`) trains the recipe's model on a user's own maps instead:
+    RRT* traces on random start-goal queries there
+    (:class:`~derrt.envs.map_files.MapQueries`, ``n_traces`` of them, the recipe's
+    count by default; start and goal ``distance`` world units apart, the recipe's
+    generator's range by default), the recipe's step and carried settings. Only recipes whose
+    model reads nothing but the map take ``maps``, and ``out`` is then required:
+    the shipped file stays the shipped model.
     """
     if name not in RECIPES:
         raise InvalidInputError(f"no training recipe {name!r}; recipes are {sorted(RECIPES)!r}")
     r = RECIPES[name]
+    if maps is not None or resolution is not None or distance is not None:
+        if not r.maps:
+            trainable = sorted(k for k, v in RECIPES.items() if v.maps)
+            raise InvalidInputError(f"{name} cannot train on map files (it reads more than the map); "
+                                    f"recipes that can: {trainable!r}")
+        if maps is None:
+            raise InvalidInputError("resolution and distance apply to training on map files: pass maps too")
+        if out is None:
+            raise InvalidInputError(f"training {name} on your own maps needs out=: where to save the model "
+                                    "(the shipped file stays the shipped model)")
     if traces_in is not None:
         traces = TraceSet.load(traces_in)
-        if traces.env != r.env or traces.split != "train":
+        allowed = [(r.env, "train")] + ([("maps", "train")] if r.maps else [])
+        if (traces.env, traces.split) not in allowed:
             raise InvalidInputError(f"{traces_in} holds {traces.env}/{traces.split} traces; "
-                                    f"{name} trains on {r.env}/train")
+                                    f"{name} trains on {' or '.join(f'{e}/{s}' for e, s in allowed)}")
+    elif maps is not None:
+        from ..envs import ENVS
+        from ..envs.map_files import MapQueries
+        from ..envs.occupancy import DISTANCE
+
+        recipe_env = ENVS[r.env]("train", 0)
+        queries = MapQueries(maps, resolution=resolution, step_size=recipe_env.step_size,
+                             goal_radius=recipe_env.problem.goal_radius, distance=distance or DISTANCE)
+        traces = collect_traces(queries, n_traces or r.n_traces, split="train", samples=samples or r.samples,
+                                seed=0, n_jobs=n_jobs, progress=progress)
     elif r.env == "roundabout":
         from ..traces import collect_episode_traces
 

@@ -1,0 +1,148 @@
+"""Training on a user's own maps: queries on map files, their traces, ``derrt train --maps``."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+import derrt
+from derrt.cli import main as cli
+from derrt.envs.map_files import MapQueries
+from derrt.exceptions import InvalidInputError, InvalidTypeError
+from derrt.models import training
+from derrt.traces import TraceSet, collect_traces
+from tests.test_maps import write_image, write_movingai, write_ros
+
+
+def rooms(n: int = 48) -> list[str]:
+    """Two rooms joined by a door, as MovingAI rows (top row first)."""
+    grid = np.zeros((n, n), bool)
+    grid[[0, -1], :] = grid[:, [0, -1]] = True
+    grid[:, n // 2] = True
+    grid[n // 3:n // 3 + 4, n // 2] = False
+    return ["".join("@" if b else "." for b in row) for row in grid]
+
+
+@pytest.fixture
+def site(tmp_path):
+    d = tmp_path / "site"
+    d.mkdir()
+    write_movingai(d / "a.map", rooms())
+    blocked = np.array([[c == "@" for c in row] for row in rooms(40)])
+    write_image(d / "b.png", blocked)
+    pixels = np.where(np.array([[c == "@" for c in row] for row in rooms(32)]), 0, 254)
+    write_ros(d, pixels)                    # site.yaml + site.pgm: the YAML is the map, not the PGM
+    (d / "notes.txt").write_text("not a map")
+    return d
+
+
+def test_queries_cover_every_map_once_each_in_turn_and_are_valid(site):
+    q = MapQueries(site, distance=(10.0, 40.0))
+    assert [p.rsplit("/", 1)[1] for p in q.paths] == ["a.map", "b.png", "site.yaml"]
+    for seed in range(9):
+        sc = q("train", seed)
+        p = sc.problem
+        assert sc.metadata["map"] == q.paths[seed % 3]
+        assert sc.step_size == 4.0 and p.goal_radius == 2.0
+        checker = derrt.collision.make_checker(p.world)
+        assert checker.state_valid(p.start) and checker.state_valid(p.goal)
+        assert 10.0 <= np.linalg.norm(p.goal - p.start) <= 40.0
+        grid, cell, low = p.world.grid, p.world.cell_size, p.world.low
+        labels, _ = ndimage.label(~grid)
+        rows_cols = ((np.stack([p.start, p.goal]) - low) // cell).astype(int)[:, ::-1]   # (x, y) -> (row, col)
+        assert labels[tuple(rows_cols[0])] == labels[tuple(rows_cols[1])] != 0
+    a, b = q("train", 4), q("train", 4)
+    assert a.problem.start.tolist() == b.problem.start.tolist()
+    assert q("train", 4).problem.start.tolist() != q("val", 4).problem.start.tolist()
+
+
+def test_resolution_scales_the_queries_world(site):
+    q = MapQueries(site / "a.map", resolution=0.5, distance=(5.0, 20.0))
+    p = q("train", 0).problem
+    assert p.world.bounds.tolist() == [[0.0, 24.0], [0.0, 24.0]]
+    assert 5.0 <= np.linalg.norm(p.goal - p.start) <= 20.0
+
+
+def test_bad_folders_files_and_ranges(tmp_path, site, capsys):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(InvalidInputError, match="no map files in"):
+        MapQueries(tmp_path / "empty")
+    with pytest.raises(InvalidInputError, match="does not exist"):
+        MapQueries([site / "a.map", tmp_path / "missing.map"])
+    (tmp_path / "bad.map").write_text("type octile\nheight x\n")
+    with pytest.raises(InvalidInputError, match="bad.map"):
+        MapQueries(tmp_path / "bad.map")
+    with pytest.raises(InvalidInputError, match="at least one map"):
+        MapQueries([])
+    with pytest.raises(InvalidTypeError, match="maps must be"):
+        MapQueries(3)
+    with pytest.raises(InvalidInputError, match="low < high"):
+        MapQueries(site, distance=(20.0, 10.0))
+    with pytest.raises(InvalidInputError, match="no start and goal 300-400 units apart.*a.map"):
+        MapQueries(site / "a.map", distance=(300.0, 400.0))
+    assert cli(["train", "occupancy_gru", "--maps", str(site), "--out", str(tmp_path / "x.npz")]) == 2
+    assert "no start and goal 30-100 units apart" in capsys.readouterr().err
+
+
+def test_traces_on_maps_rebuild_their_problems_after_a_round_trip(site, tmp_path):
+    q = MapQueries(site, distance=(10.0, 40.0))
+    traces = collect_traces(q, 4, samples=1500, n_jobs=1, progress=False)
+    assert traces.env == "maps" and traces.source == q.to_dict() and traces.step_size == 4.0
+    traces.save(tmp_path / "t.npz")
+    back = TraceSet.load(tmp_path / "t.npz")
+    assert back.source == traces.source and back.seeds == traces.seeds
+    for i in range(len(traces)):
+        p, want = back.problem(i), q("train", traces.seeds[i]).problem
+        assert p.goal.tolist() == want.goal.tolist() and p.start.tolist() == traces.paths[i][0].tolist()
+        checker = derrt.collision.make_checker(p.world)
+        assert checker.motions_valid(traces.paths[i][:-1], traces.paths[i][1:]).all()
+
+
+@pytest.fixture
+def quick_recipe(monkeypatch):
+    """occupancy_gru's recipe with a tiny, fast model (the plumbing is under test, not the fit)."""
+    from derrt.models.gru import GRUSteering
+    from derrt.observers import LocalPatch
+
+    quick = dataclasses.replace(training.RECIPES["occupancy_gru"],
+                                build=lambda: GRUSteering(LocalPatch(11, goal=True), hidden=8, layers=1, embed=8,
+                                                          epochs=2, seed=0))
+    monkeypatch.setitem(training.RECIPES, "occupancy_gru", quick)
+
+
+def test_train_on_maps_from_python_and_the_cli(site, tmp_path, quick_recipe, capsys):
+    model, traces = training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, samples=1500,
+                                   n_jobs=1, progress=False, distance=(10.0, 40.0))
+    assert traces.env == "maps" and len(traces) == 3
+    loaded = derrt.models.load(tmp_path / "m.npz")
+    assert loaded.steering_ == training.recipe_steering("occupancy_gru", model)
+    r = derrt.plan(traces.problem(0), model=loaded, max_samples=300, seed=0)
+    assert r.stats.samples == 300
+    assert cli(["train", "occupancy_gru", "--maps", str(site), "--out", str(tmp_path / "c.npz"), "--traces", "3",
+                "--samples", "1500", "--jobs", "1", "--distance", "10", "40",
+                "--save-traces", str(tmp_path / "t.npz")]) == 0
+    assert "on 3 map files" in capsys.readouterr().out
+    # the saved traces train again without collecting
+    again, _ = training.train("occupancy_gru", tmp_path / "d.npz", traces_in=tmp_path / "t.npz", progress=False)
+    assert again.step_size_ == 4.0
+
+
+def test_train_on_maps_errors(site, tmp_path, capsys):
+    with pytest.raises(InvalidInputError, match="narrow_passage_gru cannot train on map files.*occupancy_gru"):
+        training.train("narrow_passage_gru", tmp_path / "m.npz", maps=site)
+    with pytest.raises(InvalidInputError, match="needs out="):
+        training.train("occupancy_gru", maps=site)
+    with pytest.raises(InvalidInputError, match="pass maps too"):
+        training.train("occupancy_gru", tmp_path / "m.npz", resolution=0.5)
+    with pytest.raises(InvalidInputError, match="pass maps too"):
+        training.train("occupancy_gru", tmp_path / "m.npz", distance=(1.0, 2.0))
+    assert cli(["train", "occupancy_gru", "--maps", str(tmp_path / "nowhere"), "--out", "x.npz"]) == 2
+    assert "no such folder or file" in capsys.readouterr().err
+    other = TraceSet("bug_trap", "train", [np.zeros((2, 2))], [0], 4.0)
+    other.save(tmp_path / "bt.npz")
+    with pytest.raises(InvalidInputError, match="holds bug_trap/train traces; occupancy_gru trains on "
+                                                "occupancy/train or maps/train"):
+        training.train("occupancy_gru", tmp_path / "m.npz", traces_in=tmp_path / "bt.npz")
