@@ -15,8 +15,8 @@ Families (fixed seeds; planner seed = instance number):
 - ``bug trap``: test instances 0..n-1, step 4, 4,000 samples / 0.5 s, model ``bug_trap_gru``;
 - ``maps`` (**validation**, not test): 4 queries on each of the 8 MovingAI mazes in
   ``../shared/maps`` (start and goal uniform among free cell centres, 64 to 128 units
-  apart, seed 0), step 4, 20,000 samples / 1.5 s, model ``bug_trap_gru`` (trained on bug
-  traps only; no model has seen a maze).
+  apart, seed 0), step 4, 20,000 samples / 1.5 s, model ``occupancy_gru`` (trained on
+  procedural maps only; ``benchmarks/maps.py`` has the fuller comparison on these maps).
 
 Every derrt run plans in this process's workers (joblib, ``--jobs``); OMPL runs in
 ``--jobs`` subprocesses at the same time as nothing else, so each side has the same
@@ -50,7 +50,7 @@ RUNNER = Path(__file__).resolve().parent / "ompl_runner.py"
 #: family: (instances, step, samples, seconds, model)
 FAMILIES = {"narrow passage": (50, 6.0, 600, 0.1, "narrow_passage_gru"),
             "bug trap": (30, 4.0, 4000, 0.5, "bug_trap_gru"),
-            "maps": (32, 4.0, 20000, 1.5, "bug_trap_gru")}
+            "maps": (32, 4.0, 20000, 1.5, "occupancy_gru")}
 DERRT = ("RRT*", "Informed RRT*", "DeRRT*", "DeRRT* + informed")
 OMPL = ("RRTstar", "InformedRRTstar", "BITstar", "RRTConnect")
 QUERIES_PER_MAP = 4

@@ -41,7 +41,7 @@ MAPS = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 PLANNERS = ("RRT* (default step)", f"RRT* (step {STEP_SIZE:g})", "DeRRT*")
 #: family: (queries, seconds, samples)
 FAMILIES = {"dev maps": (64, 1.5, 20_000), "procedural test": (60, 0.5, 4_000)}
-SWEEP = {"instances": 60, "seconds": 0.5, "ks": (10, 20, 40, 80), "weights": (0.0, 0.2, 0.5)}
+SWEEP = {"instances": 60, "seconds": 0.5, "ks": (10, 20, 40, 80), "weights": (0.0, 0.2, 0.5, 0.8)}
 
 _queries: list[MapQueries] = []
 

@@ -10,7 +10,7 @@ from scipy import ndimage
 
 import derrt
 from derrt.envs import ENVS, occupancy_map
-from derrt.envs.occupancy import DISTANCE, KINDS, SIZE
+from derrt.envs.occupancy import DISTANCE, KINDS, SCALES, SIZE
 from derrt.exceptions import InvalidInputError
 
 
@@ -55,3 +55,15 @@ def test_registered_and_bad_kind():
         occupancy_map("val", 0, kind="cave")
     with pytest.raises(InvalidInputError, match="unknown split"):
         occupancy_map("dev", 0)
+
+
+def test_scaled_maps_are_made_of_two_by_two_blocks():
+    scales = {}
+    for i in range(12):
+        sc = occupancy_map("train", i)
+        scales.setdefault(sc.metadata["scale"], sc)
+    assert set(scales) == set(SCALES)
+    grid = scales[2].problem.world.grid
+    assert np.array_equal(grid, np.kron(grid[::2, ::2], np.ones((2, 2), bool)))
+    fine = scales[1].problem.world.grid
+    assert not np.array_equal(fine, np.kron(fine[::2, ::2], np.ones((2, 2), bool)))

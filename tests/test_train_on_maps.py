@@ -146,3 +146,14 @@ def test_train_on_maps_errors(site, tmp_path, capsys):
     with pytest.raises(InvalidInputError, match="holds bug_trap/train traces; occupancy_gru trains on "
                                                 "occupancy/train or maps/train"):
         training.train("occupancy_gru", tmp_path / "m.npz", traces_in=tmp_path / "bt.npz")
+
+
+def test_the_readme_commands_plan_with_the_shipped_model_on_a_movingai_and_a_ros_map(site, tmp_path):
+    # README: derrt plan --world MAP --start X Y --goal X Y --model occupancy_gru (a ROS map in cells)
+    assert derrt.models.pretrained("occupancy_gru").steering_.k == training.RECIPES["occupancy_gru"].steering["k"]
+    assert cli(["plan", "--world", str(site / "a.map"), "--start", "5.5", "5.5", "--goal", "40.5", "40.5",
+                "--model", "occupancy_gru", "--samples", "400", "--out", str(tmp_path / "a.png")]) == 0
+    assert (tmp_path / "a.png").stat().st_size > 0
+    assert cli(["plan", "--world", str(site / "site.yaml"), "--resolution", "1", "--origin", "0", "0",
+                "--start", "3.5", "3.5", "--goal", "28.5", "27.5", "--model", "occupancy_gru",
+                "--samples", "400"]) == 0

@@ -115,7 +115,7 @@ RECIPES = {
     "occupancy_gru": Recipe("occupancy", 1000, 10_000,
                             "CNN-GRU 2x32 over 21x21 patches and the way to the goal, 1,000 RRT* traces of "
                             "10k iterations on procedural forests, rooms and mazes", _occupancy_gru,
-                            {"k": 40, "classic_weight": 0.0, "mode": "candidates"},
+                            {"k": 10, "classic_weight": 0.8, "mode": "candidates"},
                             "python benchmarks/maps.py --sweep", maps=True),
     "roundabout_gru": Recipe("roundabout", 200, 100,
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
