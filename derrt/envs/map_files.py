@@ -26,17 +26,19 @@ from .scenario import Scenario
 
 #: Tries at drawing a start and goal before a map is declared unable to hold a query.
 TRIES = 1000
-#: One world per map file (path, resolution, modification time) and process: workers plan
-#: many queries on a map.
+#: One world per map file (path, resolution, modification time) and process, with its
+#: raster's free regions: workers plan many queries on a map.
 _WORLDS: dict[tuple[str, float | None, int], World] = {}
+_REGIONS: dict[tuple[str, float | None, int], tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray]]] = {}
 
 
 def free_query(grid: np.ndarray, rng: np.random.Generator, distance: tuple[float, float], cell_size: float = 1.0,
-               origin: Sequence[float] = (0.0, 0.0)) -> tuple[np.ndarray, np.ndarray] | None:
+               origin: Sequence[float] = (0.0, 0.0), regions: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> tuple[np.ndarray, np.ndarray] | None:
     """Start and goal: free cell centres of ``grid`` (row 0 at the lower y, True = blocked)
-    in one 4-connected free region, ``distance`` apart; None after :data:`TRIES` draws."""
-    labels, _ = ndimage.label(~grid)
-    free = np.argwhere(~grid)
+    in one 4-connected free region, ``distance`` apart; None after :data:`TRIES` draws.
+    ``regions``: :func:`free_regions` of ``grid``, if already known."""
+    labels, free = regions or free_regions(grid)
     low = np.asarray(origin, dtype=float)
     for _ in range(TRIES):
         i, j = rng.integers(len(free), size=2)
@@ -45,6 +47,11 @@ def free_query(grid: np.ndarray, rng: np.random.Generator, distance: tuple[float
         if labels[tuple(free[i])] == labels[tuple(free[j])] and distance[0] <= np.hypot(*(g - s)) <= distance[1]:
             return s, g
     return None
+
+
+def free_regions(grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 4-connected free regions' labels of ``grid`` and its free cells (row, col)."""
+    return ndimage.label(~grid)[0], np.argwhere(~grid)
 
 
 class MapQueries:
@@ -89,13 +96,25 @@ class MapQueries:
             self._query(p, np.random.default_rng(0))
 
     def world(self, path: str) -> World:
-        try:
-            key = (path, self.resolution, Path(path).stat().st_mtime_ns)
-        except OSError:
-            key = (path, self.resolution, -1)     # World.load names the missing file
+        key = self._key(path)
         if key not in _WORLDS:
             _WORLDS[key] = World.load(path, resolution=self.resolution)
         return _WORLDS[key]
+
+    def _key(self, path: str) -> tuple[str, float | None, int]:
+        try:
+            return path, self.resolution, Path(path).stat().st_mtime_ns
+        except OSError:
+            return path, self.resolution, -1      # World.load names the missing file
+
+    def _raster(self, path: str) -> tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray]]:
+        """The map's grid, its cell size and :func:`free_regions` (a JSON world: rasterised at one unit)."""
+        key = self._key(path)
+        if key not in _REGIONS:
+            world = self.world(path)
+            grid, cell = (world.grid, world.cell_size) if world.grid is not None else (world.occupancy(1.0), 1.0)
+            _REGIONS[key] = grid, cell, free_regions(grid)
+        return _REGIONS[key]
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -108,12 +127,8 @@ class MapQueries:
         return Scenario(f"maps/{Path(path).name}/{split}/{seed}", problem, step_size=self.step_size, metadata=meta)
 
     def _query(self, path: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        world = self.world(path)
-        if world.grid is not None:
-            grid, cell = world.grid, world.cell_size
-        else:                                     # a JSON world: rasterised at one unit
-            grid, cell = world.occupancy(1.0), 1.0
-        query = free_query(grid, rng, self.distance, cell, world.low)
+        grid, cell, regions = self._raster(path)
+        query = free_query(grid, rng, self.distance, cell, self.world(path).low, regions)
         if query is None:
             raise InvalidInputError(f"no start and goal {self.distance[0]:g}-{self.distance[1]:g} units apart in "
                                     f"one free region of {path!r}: pass a smaller distance range")
