@@ -43,14 +43,9 @@ PLANNERS = ("RRT* (default step)", f"RRT* (step {STEP_SIZE:g})", "DeRRT*")
 FAMILIES = {"dev maps": (64, 1.5, 20_000), "procedural test": (60, 0.5, 4_000)}
 SWEEP = {"instances": 60, "seconds": 0.5, "ks": (10, 20, 40, 80), "weights": (0.0, 0.2, 0.5, 0.8)}
 
-_queries: list[MapQueries] = []
-
-
 def problem(family: str, i: int) -> derrt.Problem:
     if family == "dev maps":
-        if not _queries:                       # one set of worlds per process
-            _queries.append(MapQueries(MAPS, distance=DISTANCE, step_size=STEP_SIZE))
-        return _queries[0]("val", i).problem
+        return MapQueries(MAPS, distance=DISTANCE, step_size=STEP_SIZE)("val", i).problem   # maps load once
     return occupancy_map("val" if family == "procedural val" else "test", i).problem
 
 

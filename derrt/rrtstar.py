@@ -246,8 +246,9 @@ class RRTStar:
             lookahead = index.lookahead(x_rands)
             if speculative:   # the chunk's steers and their checks from the tree as it is, in one batch
                 guess = lookahead.at_snapshot[:m]
-                guess_new = steer_points(tree.nodes[guess], x_rands[:m], step)
-                guess_ok = checker.motions_valid(tree.nodes[guess], guess_new).tolist()
+                starts = tree.nodes[guess]
+                guess_new = steer_points(starts, x_rands[:m], step)
+                guess_ok = checker.motions_valid(starts, guess_new).tolist()
                 guess = guess.tolist()
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:

@@ -129,14 +129,8 @@ def _scenarios(env: str, source: dict):
     if env == "maps":
         from .envs.map_files import MapQueries
 
-        key = json.dumps(source, sort_keys=True)
-        if key not in _MAP_QUERIES:                 # built (and its maps checked) once per process
-            _MAP_QUERIES[key] = MapQueries.from_dict(source)
-        return _MAP_QUERIES[key]
+        return MapQueries.from_dict(source)        # cheap again: its maps are loaded once per process
     return ENVS[env]
-
-
-_MAP_QUERIES: dict[str, object] = {}
 
 
 def _one_trace(env, split: str, seed: int, samples: int) -> np.ndarray | None:

@@ -26,10 +26,9 @@ from .scenario import Scenario
 
 #: Tries at drawing a start and goal before a map is declared unable to hold a query.
 TRIES = 1000
-#: One world per map file (path, resolution, modification time) and process, with its
+#: One load per map file (path, resolution, modification time) and process, with its
 #: raster's free regions: workers plan many queries on a map.
-_WORLDS: dict[tuple[str, float | None, int], World] = {}
-_REGIONS: dict[tuple[str, float | None, int], tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray]]] = {}
+_MAPS: dict[tuple[str, float | None, int], tuple[World, np.ndarray, float, tuple[np.ndarray, np.ndarray]]] = {}
 
 
 def free_query(grid: np.ndarray, rng: np.random.Generator, distance: tuple[float, float], cell_size: float = 1.0,
@@ -69,15 +68,16 @@ class MapQueries:
                  distance: tuple[float, float] = (30.0, 100.0)) -> None:
         from ..maps import SUFFIXES
 
-        if isinstance(maps, (str, Path)) and not Path(maps).exists():
-            raise InvalidInputError(f"maps {str(maps)!r}: no such folder or file")
-        if isinstance(maps, (str, Path)) and Path(maps).is_dir():
-            paths = sorted(p for p in Path(maps).iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES
-                           and not _is_ros_image(p))
-            if not paths:
-                raise InvalidInputError(f"no map files in {str(maps)!r} (looked for {', '.join(SUFFIXES)})")
-        elif isinstance(maps, (str, Path)):
-            paths = [Path(maps)]
+        if isinstance(maps, (str, Path)):
+            given = Path(maps)
+            if not given.exists():
+                raise InvalidInputError(f"maps {str(maps)!r}: no such folder or file")
+            paths = [given]
+            if given.is_dir():
+                paths = sorted(p for p in given.iterdir() if p.is_file() and p.suffix.lower() in SUFFIXES
+                               and not _is_ros_image(p))
+                if not paths:
+                    raise InvalidInputError(f"no map files in {str(maps)!r} (looked for {', '.join(SUFFIXES)})")
         elif isinstance(maps, Sequence):
             paths = [Path(p) for p in maps]
             if not paths:
@@ -96,25 +96,20 @@ class MapQueries:
             self._query(p, np.random.default_rng(0))
 
     def world(self, path: str) -> World:
-        key = self._key(path)
-        if key not in _WORLDS:
-            _WORLDS[key] = World.load(path, resolution=self.resolution)
-        return _WORLDS[key]
+        return self._map(path)[0]
 
-    def _key(self, path: str) -> tuple[str, float | None, int]:
+    def _map(self, path: str) -> tuple[World, np.ndarray, float, tuple[np.ndarray, np.ndarray]]:
+        """The map's world, its grid and cell size (a JSON world: rasterised at one unit) and
+        :func:`free_regions`, loaded once per process."""
         try:
-            return path, self.resolution, Path(path).stat().st_mtime_ns
+            key = (path, self.resolution, Path(path).stat().st_mtime_ns)
         except OSError:
-            return path, self.resolution, -1      # World.load names the missing file
-
-    def _raster(self, path: str) -> tuple[np.ndarray, float, tuple[np.ndarray, np.ndarray]]:
-        """The map's grid, its cell size and :func:`free_regions` (a JSON world: rasterised at one unit)."""
-        key = self._key(path)
-        if key not in _REGIONS:
-            world = self.world(path)
+            key = (path, self.resolution, -1)     # World.load names the missing file
+        if key not in _MAPS:
+            world = World.load(path, resolution=self.resolution)
             grid, cell = (world.grid, world.cell_size) if world.grid is not None else (world.occupancy(1.0), 1.0)
-            _REGIONS[key] = grid, cell, free_regions(grid)
-        return _REGIONS[key]
+            _MAPS[key] = world, grid, cell, free_regions(grid)
+        return _MAPS[key]
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -127,8 +122,8 @@ class MapQueries:
         return Scenario(f"maps/{Path(path).name}/{split}/{seed}", problem, step_size=self.step_size, metadata=meta)
 
     def _query(self, path: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        grid, cell, regions = self._raster(path)
-        query = free_query(grid, rng, self.distance, cell, self.world(path).low, regions)
+        world, grid, cell, regions = self._map(path)
+        query = free_query(grid, rng, self.distance, cell, world.low, regions)
         if query is None:
             raise InvalidInputError(f"no start and goal {self.distance[0]:g}-{self.distance[1]:g} units apart in "
                                     f"one free region of {path!r}: pass a smaller distance range")

@@ -177,13 +177,12 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
             raise InvalidInputError(f"{traces_in} holds {traces.env}/{traces.split} traces; "
                                     f"{name} trains on {' or '.join(f'{e}/{s}' for e, s in allowed)}")
     elif maps is not None:
-        from ..envs import ENVS
         from ..envs.map_files import MapQueries
-        from ..envs.occupancy import DISTANCE
+        from ..envs.occupancy import DISTANCE, GOAL_RADIUS, STEP_SIZE
 
-        recipe_env = ENVS[r.env]("train", 0)
-        queries = MapQueries(maps, resolution=resolution, step_size=recipe_env.step_size,
-                             goal_radius=recipe_env.problem.goal_radius, distance=distance or DISTANCE)
+        # the procedural maps' step, goal radius and query range (the maps recipes train on them)
+        queries = MapQueries(maps, resolution=resolution, step_size=STEP_SIZE, goal_radius=GOAL_RADIUS,
+                             distance=distance or DISTANCE)
         traces = collect_traces(queries, n_traces or r.n_traces, split="train", samples=samples or r.samples,
                                 seed=0, n_jobs=n_jobs, progress=progress)
     elif r.env == "roundabout":
