@@ -124,7 +124,7 @@ class Checkpoint:
     valid_moves: int
     rejected_moves: int
     nodes: int
-    time_s: float
+    time_s: float                # seconds since plan() was called (setup included)
 
 
 @dataclass(frozen=True)
@@ -136,13 +136,15 @@ class Stats:
     rejected_moves: int          # steered motions rejected by it
     collision_checks: int        # every state and motion check, all phases
     nodes: int                   # tree size at the end
-    time_s: float                # wall-clock time of the planning loop
+    time_s: float                # wall-clock time of the planning loop (after setup)
     first_solution_sample: int | None  # iteration that first reached the goal region
-    first_solution_time: float | None = None  # seconds into the loop when that happened
+    first_solution_time: float | None = None  # seconds since plan() was called (setup included)
     state_checks: int = 0
     motion_checks: int = 0
     checkpoints: tuple[Checkpoint, ...] = ()
     steer_time_s: float = 0.0    # of time_s, spent in a learned steer (proposals, model states)
+    setup_time_s: float = 0.0    # before the loop: the collision checker, the steer's binding (a model's
+    # whole-map codes, its root state); inside time_limit, not in time_s
 
     @property
     def valid_move_fraction(self) -> float:

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
+from ._threads import single_threaded
 from .collision import CollisionChecker, make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
 from .informed import InformedSampler
@@ -135,6 +136,7 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     states that can still improve it, with or without a model. Deterministic for a
     given ``seed``.
     """
+    started = time.perf_counter()   # time_limit covers everything from here: setup too
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
     config = PlannerConfig(max_samples=max_samples, step_size=step_size, goal_bias=goal_bias,
@@ -158,18 +160,19 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         steer = Steer()
     elif not isinstance(steer, Steer):
         raise InvalidTypeError(f"steer must be a derrt.Steer, got {type(steer).__name__}")
-    if checker is None:
-        checker = make_checker(problem.world, problem.robot_radius, collision)
-    elif not isinstance(checker, CollisionChecker):
+    if checker is not None and not isinstance(checker, CollisionChecker):
         raise InvalidTypeError(f"checker must be a derrt CollisionChecker, got {type(checker).__name__}")
-    elif checker.world.dim != problem.dim:
+    if checker is not None and checker.world.dim != problem.dim:
         raise InvalidInputError(f"the checker's world has dim {checker.world.dim}, the problem dim {problem.dim}")
     step = config.step_size
     if step is None:   # a model steers in the steps it was tuned with
         step = steer.preferred_step_size()
     if step is None:
         step = STEP_FRACTION * problem.world.diagonal
-    return RRTStar(problem, checker, steer, step, config).solve()
+    with single_threaded():
+        if checker is None:
+            checker = make_checker(problem.world, problem.robot_radius, collision)
+        return RRTStar(problem, checker, steer, step, config).solve(started)
 
 
 class RRTStar:
@@ -184,17 +187,27 @@ class RRTStar:
         self.config = config
         self.cost_eps = COST_EPS * problem.world.diagonal
 
-    def solve(self) -> PlanResult:
+    def solve(self, started: float | None = None) -> PlanResult:
+        """Run the plan. ``started`` (a ``time.perf_counter()`` reading, default now) is when
+        the caller began: ``time_limit`` and the reported times count from it, so setup
+        (the collision checker, the steer's binding) is inside the limit."""
+        if started is None:
+            started = time.perf_counter()
         p, cfg, checker = self.problem, self.config, self.checker
         dim = p.dim
         checker.reset_counts()
         tree = SearchTree(p.start, capacity=min(cfg.max_samples + 1, 1 << 16))
         self.tree = tree
+        self.started = started
+        invalid = None
         if not checker.state_valid(p.start):
-            return self._result(Status.INVALID_START, tree, None, 0, 0, 0, 0.0, None)
+            invalid = Status.INVALID_START
         # a goal that constrains only some coordinates has no single goal state to check
-        if p.goal_coordinates is None and not checker.state_valid(p.goal):
-            return self._result(Status.INVALID_GOAL, tree, None, 0, 0, 0, 0.0, None)
+        elif p.goal_coordinates is None and not checker.state_valid(p.goal):
+            invalid = Status.INVALID_GOAL
+        if invalid is not None:
+            self.setup_time = time.perf_counter() - started
+            return self._result(invalid, tree, None, 0, 0, 0, 0.0, None)
 
         rng = np.random.default_rng(cfg.seed)
         sample_rng, steer_rng = rng.spawn(2)
@@ -223,16 +236,17 @@ class RRTStar:
         first_solution = first_solution_time = None
         diff = p.start[:g] - goal
         closest, closest_d2 = 0, float(diff @ diff)
-        if closest_d2 <= goal_r2:
-            goal_nodes.append(0)
-            first_solution, first_solution_time = 0, 0.0
         valid = rejected = samples = 0
-        deadline = None if cfg.time_limit is None else time.perf_counter() + cfg.time_limit
+        deadline = None if cfg.time_limit is None else started + cfg.time_limit
         record: list[Checkpoint] = []
         pending = list(reversed(cfg.checkpoints))
         next_checkpoint = pending.pop() if pending else -1
         sampler = InformedSampler(p.start, p.goal, low, high) if cfg.informed else None
         t0 = time.perf_counter()
+        self.setup_time = t0 - started
+        if closest_d2 <= goal_r2:
+            goal_nodes.append(0)
+            first_solution, first_solution_time = 0, self.setup_time
 
         while samples < cfg.max_samples:
             # whole chunks always, so a run is a prefix of any longer run with the same seed
@@ -254,7 +268,7 @@ class RRTStar:
                 if deadline is not None and time.perf_counter() > deadline:
                     break
                 if samples == next_checkpoint:   # the state after `samples` iterations
-                    record.append(self._checkpoint(samples, goal_nodes, valid, rejected, t0))
+                    record.append(self._checkpoint(samples, goal_nodes, valid, rejected))
                     next_checkpoint = pending.pop() if pending else -1
                 samples += 1
                 i_near = lookahead.nearest(j)
@@ -284,7 +298,7 @@ class RRTStar:
                     goal_nodes.append(i_new)
                     if first_solution is None:
                         first_solution = samples
-                        first_solution_time = time.perf_counter() - t0
+                        first_solution_time = time.perf_counter() - started
                 if d2 < closest_d2:
                     closest, closest_d2 = i_new, d2
                 self._rewire(i_new, cost, near, dist)
@@ -294,7 +308,7 @@ class RRTStar:
 
         elapsed = time.perf_counter() - t0
         if samples == next_checkpoint:
-            record.append(self._checkpoint(samples, goal_nodes, valid, rejected, t0))
+            record.append(self._checkpoint(samples, goal_nodes, valid, rejected))
         if goal_nodes:
             ids = np.asarray(goal_nodes)
             end = int(ids[np.argmin(tree.costs[ids])])
@@ -304,11 +318,10 @@ class RRTStar:
         return self._result(status, tree, end, samples, valid, rejected, elapsed, first_solution,
                             first_solution_time, tuple(record))
 
-    def _checkpoint(self, samples: int, goal_nodes: list[int], valid: int, rejected: int,
-                    t0: float) -> Checkpoint:
+    def _checkpoint(self, samples: int, goal_nodes: list[int], valid: int, rejected: int) -> Checkpoint:
         costs = self.tree.costs
         best = float(costs[np.asarray(goal_nodes)].min()) if goal_nodes else math.inf
-        return Checkpoint(samples, best, valid, rejected, self.tree.n, time.perf_counter() - t0)
+        return Checkpoint(samples, best, valid, rejected, self.tree.n, time.perf_counter() - self.started)
 
     def _choose_parent(self, near: np.ndarray, dist: np.ndarray, i_near: int, d_near: float,
                        x_new: np.ndarray) -> tuple[int, float]:
@@ -375,7 +388,8 @@ class RRTStar:
                       collision_checks=c.checks, nodes=tree.n, time_s=elapsed,
                       first_solution_sample=first, first_solution_time=first_time,
                       state_checks=c.state_checks, motion_checks=c.motion_checks,
-                      checkpoints=checkpoints, steer_time_s=self.steer.time_s)
+                      checkpoints=checkpoints, steer_time_s=self.steer.time_s,
+                      setup_time_s=self.setup_time)
         if end is None:
             path = np.empty((0, self.problem.dim))
             return PlanResult(status, path, math.inf, stats, tree.snapshot())

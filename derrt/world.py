@@ -49,6 +49,7 @@ class World:
         #: for worlds built from one (:meth:`from_occupancy`); None otherwise.
         self.grid: np.ndarray | None = None
         self.cell_size: float | None = None
+        self._rasters: dict[float, np.ndarray] = {}   # resolution -> occupancy(resolution)
 
     # -- geometry -------------------------------------------------------------------
     @property
@@ -81,10 +82,20 @@ class World:
 
         A cell is occupied if an obstacle overlaps the inside of its square
         (conservative: a free cell is free everywhere; mere edge contact does not count).
+        A world built from a grid gives that grid at its own cell size, and every
+        raster is computed once per world and resolution (a 512 x 512 map takes about
+        0.7 s to rasterise); each call returns a copy.
         """
         if self.dim != 2:
             raise InvalidInputError(f"occupancy needs a 2D world, this one has dim {self.dim}")
         _validate.real("resolution", resolution, minimum=0.0, strict=True)
+        if self.grid is not None and resolution == self.cell_size:
+            return self.grid.copy()
+        if resolution not in self._rasters:
+            self._rasters[resolution] = self._rasterise(resolution)
+        return self._rasters[resolution].copy()
+
+    def _rasterise(self, resolution: float) -> np.ndarray:
         nx, ny = (np.ceil(self.extent / resolution - 1e-9)).astype(int)
         grid = np.zeros((ny, nx), dtype=bool)
         if not self.obstacles:

@@ -227,3 +227,29 @@ def test_checkpoints_equal_shorter_runs_with_the_same_seed(use_model):
         derrt.plan(sc.problem, max_samples=10, checkpoints=(5, 20))
     with pytest.raises(derrt.InvalidTypeError, match="checkpoints must be a sequence"):
         derrt.plan(sc.problem, max_samples=10, checkpoints=10)
+
+
+class SlowBindSteer(Steer):
+    """The classic steer with a slow setup (as a model's whole-map codes on a large map)."""
+
+    def bind(self, tree, step_size, rng, problem=None):
+        import time
+
+        time.sleep(0.3)
+        super().bind(tree, step_size, rng, problem)
+
+
+def test_time_limit_covers_setup_and_stats_report_it():
+    import time
+
+    problem = derrt.Problem(derrt.World([(0, 100), (0, 100)]), (5, 5), (95, 95), goal_radius=5)
+    t0 = time.perf_counter()
+    r = derrt.plan(problem, steer=SlowBindSteer(), max_samples=10_000_000, seed=0, time_limit=0.2)
+    wall = time.perf_counter() - t0
+    assert r.stats.setup_time_s >= 0.3 and r.stats.samples == 0      # the limit passed during setup
+    assert wall < 0.3 + 0.2 and r.status is Status.APPROXIMATE
+    r = derrt.plan(problem, steer=SlowBindSteer(), max_samples=10_000_000, seed=0, time_limit=0.5)
+    assert r.stats.samples > 0 and r.stats.setup_time_s >= 0.3
+    assert r.stats.setup_time_s + r.stats.time_s == pytest.approx(0.5, abs=0.05)
+    if r.solved:                                     # first solutions count from the call, setup included
+        assert r.stats.first_solution_time >= r.stats.setup_time_s

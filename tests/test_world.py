@@ -19,6 +19,21 @@ def test_from_occupancy_round_trips_through_rasterisation():
     assert world.obstacle_union.area == pytest.approx(grid.sum() * 0.25)
 
 
+@settings(max_examples=30, deadline=None)
+@given(arrays(bool, st.tuples(st.integers(1, 12), st.integers(1, 12))), st.sampled_from([0.25, 0.5, 1.0, 3.0]))
+def test_a_grid_worlds_own_raster_is_its_grid_and_rasters_are_cached(grid, resolution):
+    # occupancy() at the grid's cell size returns the grid without rasterising: exact
+    world = World.from_occupancy(grid, resolution=resolution, origin=(-1.0, 2.0))
+    assert np.array_equal(world._rasterise(resolution), grid)
+    raster = world.occupancy(resolution)
+    assert np.array_equal(raster, grid)
+    raster[...] = True                                  # a copy: the world's stays as it was
+    assert np.array_equal(world.occupancy(resolution), grid)
+    coarse = world.occupancy(2 * resolution)
+    assert np.array_equal(coarse, world._rasterise(2 * resolution))
+    assert world.occupancy(2 * resolution) is not coarse and 2 * resolution in world._rasters
+
+
 @settings(max_examples=40, deadline=None)
 @given(arrays(bool, st.tuples(st.integers(1, 12), st.integers(1, 12))))
 def test_grid_rectangles_cover_the_occupied_cells_exactly_once(grid):
