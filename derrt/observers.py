@@ -13,7 +13,7 @@ those two, cheaply, for models whose likelihood is a density over the step alone
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -37,6 +37,24 @@ class Observer(Protocol):
 
     def config(self) -> dict:
         """JSON-ready constructor arguments (saved with a model)."""
+
+
+@runtime_checkable
+class RowObserver(Observer, Protocol):
+    """An observer that also sees many expansions at once (the batched steer,
+    :class:`derrt.steering.ModelSteer`): row ``b`` holds the candidates of one
+    expansion from ``x_from[b]``. Each row's numbers equal, bit for bit, what
+    :meth:`observe` / :meth:`steps` give for that expansion alone (one point
+    ``x_from`` and its ``k`` candidates), so the batched and the one-by-one loop grow
+    the same tree."""
+
+    def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                     step_size: float) -> np.ndarray:
+        """``x_from`` (B, 2), ``points`` (B, k, 2) -> (B, k, len(feature_names))."""
+
+    def steps_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                   step_size: float) -> np.ndarray:
+        """The first two features only: (B, k, 2)."""
 
 
 class Landmarks:
@@ -110,27 +128,41 @@ class Landmarks:
             self._prepare(problem)
         p = _points(points)
         out = np.empty((len(p), len(self.feature_names)))
-        local = p @ self._frame - self._entrance_local                    # (m, 2): along, across
         out[:, :2] = self.steps(problem, x_from, p, step_size)
-        along, across = local[:, 0], np.abs(local[:, 1])
+        self._point_features(p, step_size, out)
+        return out
+
+    def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                     step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        out = np.empty((*points.shape[:2], len(self.feature_names)))
+        out[..., :2] = self.steps_rows(problem, x_from, points, step_size)
+        self._point_features(points, step_size, out)
+        return out
+
+    def _point_features(self, p: np.ndarray, step_size: float, out: np.ndarray) -> None:
+        """Every feature after the step, of points (..., 2), into ``out[..., 2:]`` (the
+        matrix products per trailing (m, 2) block, as for one expansion)."""
+        local = p @ self._frame - self._entrance_local                    # (..., 2): along, across
+        along, across = local[..., 0], np.abs(local[..., 1])
         inv = 1.0 / self._diagonal
-        out[:, 2] = np.hypot(along, across) * inv
-        edge = p @ self._normals.T + self._offsets.T                      # (m, 4), C-ordered
+        out[..., 2] = np.hypot(along, across) * inv
+        edge = p @ self._normals.T + self._offsets.T                      # (..., 4), C-ordered
         # inside: all four side tests agree; a row of 4 bools read as one uint32 is
         # ALL_TRUE exactly when all are true (cheaper than a reduction over 4 columns)
-        out[:, 3] = ((edge >= 0).view(np.uint32)[:, 0] == _ALL_TRUE) \
-            | ((edge <= 0).view(np.uint32)[:, 0] == _ALL_TRUE)
-        out[:, 4] = along * inv
-        out[:, 5] = across * inv
+        out[..., 3] = ((edge >= 0).view(np.uint32)[..., 0] == _ALL_TRUE) \
+            | ((edge <= 0).view(np.uint32)[..., 0] == _ALL_TRUE)
+        out[..., 4] = along * inv
+        out[..., 5] = across * inv
         if self.offsets:
             # toward the axis from p's side: the side the next step's features use
             toward = across / step_size
             for j, target_along in ((6, 0.0), (8, self._length)):
                 ahead = (target_along - along) / step_size
                 shrink = 1.0 / np.maximum(1.0, np.hypot(ahead, toward))  # squashed to the unit disc
-                out[:, j] = ahead * shrink
-                out[:, j + 1] = toward * shrink
-        return out
+                out[..., j] = ahead * shrink
+                out[..., j + 1] = toward * shrink
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         if problem is not self._problem:
@@ -141,6 +173,15 @@ class Landmarks:
         step = (_points(points) - x) @ self._frame / step_size
         step[:, 1] *= np.where((x - self._entrance) @ self._frame[:, 1] < 0, 1.0, -1.0)
         return step
+
+    def steps_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                   step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        e, a = self._entrance, self._frame[:, 1]
+        side = (x_from[:, 0] - e[0]) * a[0] + (x_from[:, 1] - e[1]) * a[1] >= 0
+        frames = np.stack(self._signed)[side.astype(np.intp)] / step_size      # (B, 2, 2), as steps() per row
+        return (points - x_from[:, None]) @ frames
 
     def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
         if problem is not self._problem:
@@ -243,6 +284,24 @@ class LocalPatch:
             out.append(windows[cell[:, 1], cell[:, 0]])
         return out[0] if len(out) == 1 else np.stack(out, axis=1)
 
+    def cells(self, problem: Problem, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (row, column) of the raster cell whose patch each point sees: every feature
+        after the step but the goal's is a function of it (a model can tabulate them)."""
+        if problem is not self._problem:
+            self._prepare(problem)
+        _, shape, resolution = self._levels[0]
+        cell = np.clip(np.floor((points - self._low) / resolution).astype(int), 0, shape)
+        return cell[:, 1], cell[:, 0]
+
+    def goal_features(self, problem: Problem, points: np.ndarray, step_size: float) -> np.ndarray:
+        """The features after the patch (the way to the goal with ``goal=True``): (m, 0 or 2)."""
+        if not self.goal:
+            return np.empty((len(points), 0))
+        if problem is not self._problem:
+            self._prepare(problem)
+        g = (self._goal - points) / step_size
+        return g / np.maximum(1.0, np.hypot(g[:, 0], g[:, 1]))[:, None]
+
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
                 step_size: float) -> np.ndarray:
         p = np.atleast_2d(np.asarray(points, dtype=float))
@@ -250,13 +309,21 @@ class LocalPatch:
         out[:, :2] = (p - x_from) / step_size
         n = 2 + self.patch_features
         out[:, 2:n] = self.patches(problem, p).reshape(len(p), -1)
-        if self.goal:
-            g = (self._goal - p) / step_size
-            out[:, n:] = g / np.maximum(1.0, np.hypot(g[:, 0], g[:, 1]))[:, None]
+        out[:, n:] = self.goal_features(problem, p, step_size)
         return out
+
+    def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                     step_size: float) -> np.ndarray:
+        b, k = points.shape[:2]
+        out = self.observe(problem, np.repeat(x_from, k, axis=0), points.reshape(b * k, 2), step_size)
+        return out.reshape(b, k, -1)
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         return (np.atleast_2d(np.asarray(points, dtype=float)) - x_from) / step_size
+
+    def steps_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                   step_size: float) -> np.ndarray:
+        return (points - x_from[:, None]) / step_size
 
     def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
         return np.asarray(x_from, dtype=float) + np.atleast_2d(steps) * step_size
@@ -328,26 +395,46 @@ class Agents:
         if problem is not self._problem:
             self._prepare(problem)
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        m, n = len(p), len(self._agent_pos)
-        out = np.empty((m, 5 + 5 * n))
+        out = np.empty((len(p), 5 + 5 * len(self._agent_pos)))
         out[:, :2] = self.steps(problem, x_from, p, step_size)
+        self._point_features(p, step_size, out)
+        return out
+
+    def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                     step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        out = np.empty((*points.shape[:2], 5 + 5 * len(self._agent_pos)))
+        out[..., :2] = self.steps_rows(problem, x_from, points, step_size)
+        self._point_features(points, step_size, out)
+        return out
+
+    def _point_features(self, p: np.ndarray, step_size: float, out: np.ndarray) -> None:
+        """Every feature after the step, of points (..., 2), into ``out[..., 2:]`` (the
+        matrix products per trailing block, as for one expansion)."""
+        n = len(self._agent_pos)
         to_goal = self._goal - p
         g = to_goal @ self._frame / step_size
-        out[:, 2:4] = g / np.maximum(1.0, np.linalg.norm(g, axis=1))[:, None]
-        out[:, 4] = np.linalg.norm(to_goal, axis=1) / self._diagonal
+        out[..., 2:4] = g / np.maximum(1.0, np.linalg.norm(g, axis=-1))[..., None]
+        out[..., 4] = np.linalg.norm(to_goal, axis=-1) / self._diagonal
         if n:
-            rel = (self._agent_pos[None, :, :] - p[:, None, :]) @ self._frame / step_size    # (m, n, 2)
-            dist = np.linalg.norm(rel, axis=2)
-            agent = out[:, 5:].reshape(m, n, 5)
+            rel = (self._agent_pos - p[..., None, :]) @ self._frame / step_size        # (..., n, 2)
+            dist = np.linalg.norm(rel, axis=-1)
+            agent = out[..., 5:].reshape(*p.shape[:-1], n, 5)
             agent[..., :2] = rel * (self.reach / np.maximum(self.reach, dist))[..., None]
-            agent[..., 2:4] = self._agent_vel[None] / step_size
+            agent[..., 2:4] = self._agent_vel / step_size
             agent[..., 4] = np.minimum(dist, self.reach)
-        return out
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         if problem is not self._problem:
             self._prepare(problem)
         return (np.atleast_2d(np.asarray(points, dtype=float)) - x_from) @ self._frame / step_size
+
+    def steps_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                   step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        return (points - x_from[:, None]) @ self._frame / step_size
 
     def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
         if problem is not self._problem:

@@ -24,7 +24,7 @@ from .exceptions import InvalidInputError, InvalidTypeError
 from .informed import InformedSampler
 from .neighbors import IncrementalKDTree
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
-from .steering import Steer, check_mode, steer_points
+from .steering import Steer, check_mode
 from .tree import SearchTree
 
 #: Default steering range as a fraction of the world's diagonal (OMPL's default range is 0.2x the maximum extent).
@@ -216,10 +216,6 @@ class RRTStar:
         steer = self.steer
         steer.bind(tree, self.step_size, steer_rng, p)
         tracks = steer.tracks_nodes
-        # the classic steer is a pure function of the nearest node and the sample, so a
-        # chunk's steers can be computed and checked together ahead of the loop, and
-        # redone one by one only where a node added in the meantime is nearer
-        speculative = type(steer) is Steer
         if tracks:
             steer.node_added(tree, 0)
 
@@ -258,11 +254,13 @@ class RRTStar:
             else:
                 x_rands = draw_samples(sample_rng, SAMPLE_CHUNK, low, high, p.goal, cfg.goal_bias)[:m]
             lookahead = index.lookahead(x_rands)
-            if speculative:   # the chunk's steers and their checks from the tree as it is, in one batch
-                guess = lookahead.at_snapshot[:m]
-                starts = tree.nodes[guess]
-                guess_new = steer_points(starts, x_rands[:m], step)
-                guess_ok = checker.motions_valid(starts, guess_new).tolist()
+            # the chunk's steers and their motion checks from the tree as it is, in one batch;
+            # an iteration redoes its own only where a node added since is nearer (or the
+            # steer says its proposal no longer holds)
+            guess = lookahead.at_snapshot[:m]
+            guess_new = steer.propose_chunk(tree, guess, x_rands[:m])
+            if guess_new is not None:
+                guess_ok = checker.motions_valid(tree.nodes[guess], guess_new).tolist()
                 guess = guess.tolist()
             for j in range(m):
                 if deadline is not None and time.perf_counter() > deadline:
@@ -273,7 +271,7 @@ class RRTStar:
                 samples += 1
                 i_near = lookahead.nearest(j)
                 x_near = tree.nodes[i_near]
-                if speculative and i_near == guess[j]:   # no node added since is nearer: the guess holds
+                if guess_new is not None and i_near == guess[j] and steer.reuse(j):   # the guess holds
                     x_new, ok = guess_new[j], guess_ok[j]
                 else:
                     x_new = steer.propose(tree, i_near, x_rands[j])

@@ -55,6 +55,23 @@ class Steer:
         """The point to try connecting from node ``i_near``."""
         return steer_point(tree.nodes[i_near], x_rand, self.step_size)
 
+    def propose_chunk(self, tree: SearchTree, nears: np.ndarray, x_rands: np.ndarray) -> np.ndarray | None:
+        """A chunk's proposals at once, one per sample ``x_rands[j]`` from node ``nears[j]`` (the
+        nearest node in the tree as the chunk began), or None to be asked one by one.
+
+        The planner checks their motions in one batch and takes proposal ``j`` where node
+        ``nears[j]`` is still the nearest at iteration ``j`` and :meth:`reuse` agrees; elsewhere
+        it calls :meth:`propose`. The classic steer is a pure function of the node and the
+        sample, so it batches whenever ``propose`` is its own."""
+        if type(self).propose is not Steer.propose:
+            return None
+        return steer_points(tree.nodes[nears], x_rands, self.step_size)
+
+    def reuse(self, j: int) -> bool:
+        """Whether iteration ``j``'s batched proposal is what :meth:`propose` would give now
+        (its node still the nearest; the planner has checked that)."""
+        return True
+
     def node_added(self, tree: SearchTree, i: int) -> None:
         """Node ``i`` was just added under ``tree.parents[i]``."""
 
@@ -131,8 +148,20 @@ class ModelSteer(Steer):
     Most nodes are never expanded again, so this costs far less than recomputing
     eagerly (docs/benchmarks.md). ``time_s`` is the wall-clock time spent in the
     steer during the planning loop (proposals, state upkeep, node bookkeeping),
-    reported as ``Stats.steer_time_s``; the root's state (in ``bind``) is not in it,
-    as it is not in ``Stats.time_s``.
+    reported as ``Stats.steer_time_s``; the root's state (in ``bind``) is setup
+    (``Stats.setup_time_s``).
+
+    **Batched across expansions** (``batch=True``, the default, for the candidates
+    mode of models that score rows, :class:`derrt.models.base.RowScoring`): for each
+    chunk of samples the planner passes the nearest nodes in the tree as it stood
+    (:meth:`propose_chunk`); their stale states are brought up to date a tree level
+    at a time, all candidates of all expansions are observed and scored in one model
+    call and the choices drawn in a few array operations, and the planner checks all
+    the chosen motions in one batch. Iteration ``j`` takes its precomputed proposal
+    when its nearest node is still the guessed one and that node's state has not
+    changed since (rewiring did not move it); otherwise it proposes one by one, from
+    the same random draws. Each row's numbers are those of the one-by-one steer, so
+    the tree is the same as with ``batch=False`` for the same seed (tested).
     """
 
     tracks_nodes = True
@@ -143,7 +172,7 @@ class ModelSteer(Steer):
 
     def __init__(self, model, k: int | None = None, classic_weight: float | None = None,
                  classic_sigma: float = 0.25, argmax: bool = False, *, step_size: float | None = None,
-                 mode: str | None = None) -> None:
+                 mode: str | None = None, batch: bool = True) -> None:
         from . import _validate
         from .models.base import SteeringSettings, default_steering, is_sequence_model
 
@@ -170,6 +199,9 @@ class ModelSteer(Steer):
         if argmax and self.mode == "proposal":
             raise InvalidInputError("argmax=True picks among candidates: it needs mode='candidates'")
         self.argmax = argmax
+        if not isinstance(batch, bool):
+            raise InvalidTypeError(f"batch must be True or False, got {batch!r}")
+        self.batch = batch
 
     def preferred_step_size(self) -> float | None:
         return self.settings.step_size
@@ -213,6 +245,18 @@ class ModelSteer(Steer):
             self._coded = 1   # batched: nodes 0 .. _coded - 1 have their point codes
             self.has_code = np.zeros(len(tree.costs), dtype=bool)   # node by node
             self.has_code[0] = True
+        from .models.base import RowScoring
+        from .observers import RowObserver
+
+        # the batched steer: candidates mode, sampled choices, a model and observer that do rows
+        self._rows = self.batch and self.mode == "candidates" and not self.argmax \
+            and isinstance(self.model, RowScoring) and isinstance(self.model.observer, RowObserver)
+        # stale states brought up to date a level at a time: a chain model that steps rows, or a
+        # model whose rows' scores give next states (then states[i] = its one candidate's)
+        self._advance_rows = callable(getattr(self.model, "advance_rows", None)) if self._chains \
+            else self._rows
+        self.dirty = np.zeros(len(tree.costs), dtype=bool)   # state changed since the chunk began
+        self._chunk: tuple | None = None
 
     def _draw_chunk(self) -> None:
         """The random numbers of the next DRAW_CHUNK iterations, in a few calls."""
@@ -243,6 +287,128 @@ class ModelSteer(Steer):
             x_new = self._propose_candidates(i_near, x_near, mu, j)
         self.time_s += time.perf_counter() - t0
         return x_new
+
+    def propose_chunk(self, tree: SearchTree, nears: np.ndarray, x_rands: np.ndarray) -> np.ndarray | None:
+        if not self._rows:
+            return None
+        t0 = time.perf_counter()
+        self._draw_chunk()
+        m, k, w, step = len(nears), self.k, self.classic_weight, self.step_size
+        x_near = tree.nodes[nears]
+        mu = steer_points(x_near, x_rands, step)
+        candidates = x_near[:, None, :] + self._offsets[:m]                     # (m, k, 2)
+        candidates[:, 0] = mu
+        u = np.asarray(self._pick[:m])
+        classic = u < w
+        # a ball that crosses the bounds drops its candidates outside: the model's part
+        # masks them (the same draw); the classic part renormalises over the rest, row by
+        # row as the one-by-one steer does (a sum over fewer terms rounds otherwise)
+        inside = ((self._low <= x_near - step) & (x_near + step <= self._high)).all(axis=1)
+        chosen = np.zeros(m, dtype=np.intp)
+        next_states = None
+        r = (classic & inside).nonzero()[0]
+        if r.size:   # the mixture's classic part: the model is not consulted
+            d = candidates[r] - mu[r, None]
+            z = -(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) * self._classic_scale
+            e = np.exp(z - z.max(axis=1, keepdims=True))
+            chosen[r] = _draw_rows(np.cumsum(e / e.sum(axis=1, keepdims=True), axis=1), u[r] / w)
+        for i in (classic & ~inside).nonzero()[0].tolist():
+            kept = ((candidates[i] >= self._low) & (candidates[i] <= self._high)).all(axis=1).nonzero()[0]
+            probabilities = self._classic_probabilities(candidates[i, kept], mu[i])
+            chosen[i] = kept[_draw(np.cumsum(probabilities), float(u[i]) / w)]
+        scored = ~classic
+        r = scored.nonzero()[0]
+        if r.size:
+            nodes = nears[r]
+            self._refresh(np.unique(nodes))
+            features = self.model.observe_rows(self.problem, x_near[r], candidates[r], step)
+            log_p, nxt = self.model.score_rows(self.states[nodes], x_near[r], candidates[r], mu[r], features)
+            log_p = np.array(log_p, dtype=float)
+            last = None
+            crossing = ~inside[r]
+            if crossing.any():
+                valid = np.ones(log_p.shape, dtype=bool)
+                valid[crossing] = ((candidates[r[crossing]] >= self._low)
+                                   & (candidates[r[crossing]] <= self._high)).all(axis=2)
+                log_p[~valid] = -np.inf
+                last = k - 1 - valid[:, ::-1].argmax(axis=1)         # the last candidate kept
+            top = log_p.max(axis=1, keepdims=True)
+            with np.errstate(invalid="ignore"):
+                e = np.exp(log_p - top)     # unnormalised where the top is finite: the draw scales by the total
+            for i in (~np.isfinite(top[:, 0])).nonzero()[0]:
+                keep = slice(None) if last is None else valid[i]
+                e[i] = 0.0
+                e[i, keep] = _softmax(log_p[i, keep])
+            chosen[r] = _draw_rows(np.cumsum(e, axis=1), (u[r] - w) / (1.0 - w), last)
+            self.scored += len(r) * k
+            if nxt is not None:
+                next_states = np.empty((m, nxt.shape[-1]))
+                next_states[r] = nxt[np.arange(len(r)), chosen[r]]
+        points = candidates[np.arange(m), chosen]
+        self.dirty[nears] = False
+        self._chunk = (nears.tolist(), points, scored.tolist(), next_states)
+        self.time_s += time.perf_counter() - t0
+        return points
+
+    def reuse(self, j: int) -> bool:
+        nears, points, scored, next_states = self._chunk
+        i = nears[j]
+        if scored[j] and self.dirty[i]:     # rewiring moved the node: its state is not the one scored
+            return False
+        self._drawn += 1     # iteration j's draws are spent
+        self._pending = (i, points[j], next_states[j] if scored[j] and next_states is not None else None)
+        return True
+
+    def _refresh(self, nodes: np.ndarray) -> None:
+        """Bring the states of ``nodes`` up to date: the stale ones and their stale ancestors,
+        a level at a time from the root side, one model call per level."""
+        fresh, parents = self.fresh, self.tree.parents
+        todo = nodes[~fresh[nodes]]
+        if not todo.size:
+            return
+        if not self._advance_rows:
+            for i in todo.tolist():
+                self.state(i)
+            return
+        levels = [todo]
+        while True:   # level l + 1: the stale parents of level l (a node may sit in several)
+            up = parents[levels[-1]]
+            up = np.unique(up[~fresh[up]])
+            if not up.size:
+                break
+            levels.append(up)
+        model, problem, nodes_xy, step = self.model, self.problem, self.tree.nodes, self.step_size
+        for level in reversed(levels):
+            order = level[~fresh[level]]      # every parent is fresh by now
+            if not order.size:
+                continue
+            par = parents[order]
+            starts, ends = nodes_xy[par], nodes_xy[order]
+            if self._chains:
+                self._ensure_codes(order)
+                steps = model.observer.steps(problem, starts, ends, step)
+                self.states[order] = model.advance_rows(self.states[par], steps, self.codes[order])
+            else:   # the one candidate's next state, as advance() computes it
+                features = model.observer.observe(problem, starts, ends, step)
+                _, nxt = model.score_rows(self.states[par], starts, ends[:, None], None, features[:, None])
+                self.states[order] = nxt[:, 0]
+            fresh[order] = True
+            self.recomputed += len(order)
+
+    def _ensure_codes(self, order: np.ndarray) -> None:
+        """The point codes of the nodes ``order``: cheap ones for every node added since the
+        last call at once, costly ones (a CNN) for these nodes only."""
+        model = self.model
+        if self._batch_codes:
+            if order.max() >= self._coded:   # nodes only get added
+                new = slice(self._coded, self.tree.n)
+                self.codes[new] = model.point_codes(self.problem, self.tree.nodes[new], self.step_size)
+                self._coded = self.tree.n
+        else:
+            missing = order[~self.has_code[order]]
+            if missing.size:
+                self.codes[missing] = model.point_codes(self.problem, self.tree.nodes[missing], self.step_size)
+                self.has_code[missing] = True
 
     def _propose_candidates(self, i_near: int, x_near: np.ndarray, mu: np.ndarray, j: int) -> np.ndarray:
         candidates = x_near + self._offsets[j]       # (k, 2): mu first, then the ball
@@ -332,6 +498,7 @@ class ModelSteer(Steer):
             n = len(self.states)
             self.states = np.concatenate([self.states, np.empty_like(self.states)])
             self.fresh = np.concatenate([self.fresh, np.zeros(n, dtype=bool)])
+            self.dirty = np.concatenate([self.dirty, np.zeros(n, dtype=bool)])
             if self._chains:
                 self.codes = np.concatenate([self.codes, np.empty_like(self.codes)])
                 self.has_code = np.concatenate([self.has_code, np.zeros(n, dtype=bool)])
@@ -353,6 +520,7 @@ class ModelSteer(Steer):
     def parents_changed(self, tree: SearchTree, nodes: list[int]) -> None:
         t0 = time.perf_counter()
         self.fresh[nodes] = False
+        self.dirty[nodes] = True
         self.invalidated += len(nodes)
         self.time_s += time.perf_counter() - t0
 
@@ -370,17 +538,7 @@ class ModelSteer(Steer):
         parents = tree.parents[order]
         starts, ends = tree.nodes[parents], tree.nodes[order]
         if self._chains:
-            if self._batch_codes:
-                if order.max() >= self._coded:
-                    # every node added since the last time, in one call (nodes only get added)
-                    new = slice(self._coded, tree.n)
-                    self.codes[new] = model.point_codes(self.problem, tree.nodes[new], self.step_size)
-                    self._coded = tree.n
-            else:   # costly codes (a CNN): only the nodes that need one
-                missing = order[~self.has_code[order]]
-                if missing.size:
-                    self.codes[missing] = model.point_codes(self.problem, tree.nodes[missing], self.step_size)
-                    self.has_code[missing] = True
+            self._ensure_codes(order)
             steps = model.observer.steps(self.problem, starts, ends, self.step_size)
             self.states[order] = model.advance_chain(self.states[parents[0]], steps, self.codes[order])
         else:
@@ -396,6 +554,14 @@ class ModelSteer(Steer):
 def _draw(cumulative: np.ndarray, u: float) -> int:
     """The first index whose cumulative weight exceeds ``u`` x the total: never a zero-weight one."""
     return min(int(cumulative.searchsorted(u * cumulative[-1], side="right")), len(cumulative) - 1)
+
+
+def _draw_rows(cumulative: np.ndarray, u: np.ndarray, last: np.ndarray | None = None) -> np.ndarray:
+    """:func:`_draw` for each row of (B, k) cumulative weights and (B,) uniforms; ``last``: per
+    row, the last index that may be drawn (default k - 1)."""
+    target = u * cumulative[:, -1]
+    drawn = (cumulative <= target[:, None]).sum(axis=1)
+    return np.minimum(drawn, cumulative.shape[1] - 1 if last is None else last)
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:

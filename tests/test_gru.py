@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 import torch
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import derrt
 from derrt.envs import bug_trap, narrow_passage
-from derrt.models import load
+from derrt.models import load, pretrained
 from derrt.models.gru import GRUSteering, PatchEncoder, StepNet, gaussian_log_density
 from derrt.observers import LocalPatch
 from derrt.steering import ModelSteer
@@ -405,3 +405,28 @@ def test_square_symmetries_turn_both_patches_and_the_goal():
         problem = derrt.Problem(world, m @ sc.problem.start, m @ sc.problem.goal)
         expected = LocalPatch(21, coarse=5, goal=True).observe(problem, m @ x, (m @ p)[None], 4.0)
         np.testing.assert_allclose(_transform(seq, m, gather), expected)
+
+
+@settings(max_examples=15)
+@given(st.integers(1, 40), st.integers(1, 40), st.floats(0.0, 0.6), st.integers(0, 1000))
+def test_whole_map_codes_equal_the_cnn_on_every_patch(ny, nx, density, seed):
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    step = pretrained("bug_trap_gru")._step
+    grid = np.random.default_rng(seed).random((ny, nx)) < density
+    padded = np.pad(grid.astype(np.float32), 10, constant_values=1.0)        # outside counts as occupied
+    patches = sliding_window_view(padded, (21, 21)).reshape(ny * nx, -1)
+    reference = step._cnn(patches.astype(np.float32)).reshape(ny, nx, -1)
+    np.testing.assert_allclose(step.map_codes(grid), reference, rtol=0, atol=1e-6)
+
+
+def test_planning_point_codes_are_the_whole_map_table_of_the_cnn_codes():
+    model = pretrained("occupancy_gru")
+    p = bug_trap("val", 3).problem
+    rng = np.random.default_rng(0)
+    points = rng.uniform(p.world.low, p.world.high, (50, 2))
+    fast = model.point_codes(p, points, 4.0)
+    obs = model.observer.observe(p, points, points, 4.0)                       # the per-patch path
+    np.testing.assert_allclose(fast, model._step.point_codes(obs[:, 2:]), rtol=0, atol=1e-6)
+    assert model.cheap_point_codes
+    assert p.world in model._step._maps                                        # computed once for the world

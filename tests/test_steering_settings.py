@@ -392,9 +392,12 @@ def test_cached_gru_states_equal_states_recomputed_from_the_root(name, env, seed
     assert steer._chains                          # the fast path was taken
     assert steer.recomputed > 0 and steer.invalidated > 0   # stale states were brought up to date
     step = model.steering_.step_size
+    # the planner's CNN codes come from the whole-map pass, equal to the per-patch CNN's
+    # that advance() runs up to float32 rounding (test_gru: about 1e-7)
+    atol = 1e-6 if name == "bug_trap_gru" else 1e-9
     for i in range(len(r.tree)):
         np.testing.assert_allclose(steer.state(i), state_from_root(model, sc.problem, r.tree, i, step),
-                                   rtol=0, atol=1e-9)
+                                   rtol=0, atol=atol)
 
 
 @pytest.mark.parametrize("name, env", [("narrow_passage_gru", narrow_passage), ("bug_trap_gru", bug_trap)])
@@ -418,7 +421,8 @@ def test_advance_chain_equals_repeated_advance(name, env):
         s = model.advance(s, a, b, model.observer.observe(p, a, b[None], step)[0])
         ref.append(s)
     assert chain.shape == (len(ends), len(s0))
-    np.testing.assert_allclose(chain, np.array(ref), rtol=0, atol=1e-9)
+    # point_codes reads the whole-map CNN codes (float32 rounding apart from the per-patch CNN)
+    np.testing.assert_allclose(chain, np.array(ref), rtol=0, atol=1e-6 if name == "bug_trap_gru" else 1e-9)
 
 
 class FixedCandidates(ModelSteer):

@@ -35,7 +35,7 @@ from ..steering import STEER_MODES, check_mode
 #: Version of the saved-model file layout; bumped when it changes.
 MODEL_FORMAT = 1
 
-__all__ = ["MODEL_FORMAT", "NotFittedError", "STEER_MODES", "SequenceModel", "SteeringSettings",
+__all__ = ["MODEL_FORMAT", "NotFittedError", "RowScoring", "STEER_MODES", "SequenceModel", "SteeringSettings",
            "default_steering", "is_sequence_model"]
 
 
@@ -102,6 +102,23 @@ class SequenceModel(Protocol):
     def fit(self, traces) -> SequenceModel: ...
 
     def save(self, path) -> None: ...
+
+
+@runtime_checkable
+class RowScoring(Protocol):
+    """A model that scores many expansions in one call, which the batched steer of
+    :class:`derrt.steering.ModelSteer` uses: row ``b`` holds the ``k`` candidates of one
+    expansion from ``x_from[b]``. Each row's numbers must equal, bit for bit, what
+    ``observe``/``score`` give for that expansion alone (so the batched and the
+    one-by-one loop grow the same tree): the matrix products run per row's block."""
+
+    def observe_rows(self, problem: Problem, x_from: np.ndarray, candidates: np.ndarray,
+                     step_size: float) -> np.ndarray:
+        """What :meth:`score_rows` needs of the candidates: x_from (B, 2), candidates (B, k, 2) -> (B, k, F)."""
+
+    def score_rows(self, states: np.ndarray, x_from: np.ndarray, candidates: np.ndarray, mu: np.ndarray | None,
+                   features: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """states (B, state_size) -> (B, k) log-likelihoods and (B, k, state_size) next states (or None)."""
 
 
 def is_sequence_model(obj: object) -> bool:

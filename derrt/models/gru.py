@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import copy
 import math
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -203,20 +204,46 @@ class GRUSteering:
         """Log-density of each candidate's step under the node's Gaussian; next states on demand."""
         return gaussian_log_density(state[-HEAD:], features[:, :2]), None
 
+    # -- many expansions at once (the batched steer; the same numbers as one by one) -------
+    def observe_rows(self, problem, x_from, candidates, step_size) -> np.ndarray:
+        """:meth:`observe_candidates` for B expansions: x_from (B, 2), candidates (B, k, 2) -> (B, k, 2)."""
+        return self.observer.steps_rows(problem, x_from, candidates, step_size)
+
+    def score_rows(self, states, x_from, candidates, mu, features):
+        """:meth:`score` for B expansions: states (B, state_size), features (B, k, 2) -> (B, k)."""
+        return gaussian_log_density(states[:, None, -HEAD:], features[..., :2]), None
+
+    def advance_rows(self, states: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        """One step for P independent nodes: their parents' states (P, state_size), the steps
+        in the observer's frame (P, 2) and the end points' :meth:`point_codes` (P, E)."""
+        return self._step.chain(states, steps[None], codes[None])[0]
+
     # -- the fast path ModelSteer takes for state upkeep (same numbers as advance) ------------
     def point_codes(self, problem, points: np.ndarray, step_size: float) -> np.ndarray:
         """What a step's embedding takes from its end point alone (its observation without
         the step, through the CNN for a patch, times the embedding's weights): (m, E).
-        A tree node's point never moves, so the planner computes this once per node."""
+        A tree node's point never moves, so the planner computes this once per node.
+
+        With a single-raster :class:`~derrt.observers.LocalPatch` the CNN's codes of every
+        cell of the map come from one whole-map pass (:meth:`NumpyStep.map_codes`, made
+        on the first call for a world and kept while the world lives), and a point's code
+        is its cell's: a lookup instead of a CNN per node."""
         self._net()
+        if self._map_codes_apply():
+            rows, cols = self.observer.cells(problem, points)
+            cnn = self._step.world_codes(problem.world, self.observer.resolution)[rows, cols]
+            return self._step.codes_from(cnn, self.observer.goal_features(problem, points, step_size))
         obs = self.observer.observe(problem, points, points, step_size)          # zero steps
         return self._step.point_codes(obs[:, 2:])
 
+    def _map_codes_apply(self) -> bool:
+        return isinstance(self.observer, LocalPatch) and self.observer.channels == 1
+
     @property
     def cheap_point_codes(self) -> bool:
-        """Whether :meth:`point_codes` costs little per point (no CNN): then the planner
-        computes them for many nodes in one call, else only for the nodes that need them."""
-        return not isinstance(self.observer, LocalPatch)
+        """Whether :meth:`point_codes` costs little per point (no CNN per point): then the
+        planner computes them for many nodes in one call, else only for the nodes that need them."""
+        return not isinstance(self.observer, LocalPatch) or self._map_codes_apply()
 
     def advance_chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
         """The states after each step of a chain (L, state_size) from ``state``, given the
@@ -397,10 +424,68 @@ class NumpyStep:
             b_in[:2 * n_h] += 0.5 * b_hh[:2 * n_h]
             self._fused.append((w_ih * half, b_in, w_hh * 0.5, 0.5 * b_hh[2 * n_h:]))
         self._codes: dict[bytes, np.ndarray] = {}
+        self._maps: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # world -> {resolution: codes}
 
     def patch_code(self, cells: np.ndarray) -> np.ndarray:
         """The CNN's code of one flattened patch (cached for 0/1 patches)."""
         return self.patch_codes(cells[None])[0]
+
+    #: Output rows of :meth:`map_codes` computed per pass (bounds its memory: about 30 MB
+    #: per pass for a map 512 cells wide; each pass recomputes 10 rows of the second conv).
+    MAP_BAND = 48
+
+    def map_codes(self, raster: np.ndarray) -> np.ndarray:
+        """The CNN's code of the patch around every cell of a (ny, nx) occupancy raster, in
+        one fully convolutional pass: (ny, nx, E).
+
+        The patch of cell (r, c) is the padded raster's window at (r, c) (outside the map
+        counts as occupied). Its 3x3 conv, 2x2 pool, 3x3 conv, 2x2 pool and linear layer
+        read the map at fixed offsets from (r, c), so each layer is computed once for the
+        whole map: the first conv at every position, the first pool with stride 1, the
+        second conv dilated by 2 over it, the second pool over offsets of 2, and the linear
+        layer as a 3x3 conv dilated by 4. That is about 40 thousand multiply-adds per cell,
+        against a million for a patch through the CNN alone (a 512 x 512 map: about 0.6 s on
+        one core). The numbers equal :meth:`patch_codes`' up to float32 rounding (the same
+        sums, grouped otherwise, in float32 throughout). Single-channel patches only (no
+        ``coarse`` raster).
+        """
+        if not self.patch or self.channels != 1:
+            raise InvalidInputError("whole-map codes need a CNN over one raster (a LocalPatch without coarse)")
+        n = self.patch
+        half = n // 2
+        padded = np.pad(np.asarray(raster, dtype=np.float32), half, constant_values=1.0)
+        (w1, b1), (w2, b2) = self.conv1, self.conv2
+        c_in = w2.shape[0] // 9
+        w2 = w2.reshape(3, 3, c_in, -1)                                        # (ky, kx, in, out)
+        side = ((n - 2) // 2 - 2) // 2                                          # the last pool's side: 3
+        # the linear layer's weights per (row, column) of the last pool: torch flattens (channel, row, column)
+        fc_w = self.fc[0].astype(np.float32)
+        fc_w = fc_w.reshape(-1, side * side, fc_w.shape[1]).transpose(1, 0, 2)  # (side * side, 64, E)
+        fc_b = self.fc[1].astype(np.float32)
+        ny, nx = raster.shape
+        out = np.empty((ny, nx, fc_w.shape[2]))
+        reach = 4 * (side - 1)              # the linear layer reads the last pool at offsets 0, 4, 8
+        for r0 in range(0, ny, self.MAP_BAND):
+            rows = min(self.MAP_BAND, ny - r0)
+            # the rows (and columns, over the whole width) of the second and first conv this band needs
+            h2, w2_ = rows + reach + 2, nx + reach + 2
+            h1, w1_ = h2 + 5, w2_ + 5
+            window = np.lib.stride_tricks.sliding_window_view(padded[r0:r0 + h1 + 2, :w1_ + 2], (3, 3))
+            c1 = np.maximum(window.reshape(-1, 9) @ w1 + b1, 0.0).reshape(h1, w1_, -1)
+            p1 = np.maximum(np.maximum(c1[:-1, :-1], c1[1:, :-1]), np.maximum(c1[:-1, 1:], c1[1:, 1:]))
+            c2 = np.empty((h2, w2_, w2.shape[3]), dtype=np.float32)
+            c2[:] = b2
+            for ky in range(3):             # the second conv, dilated by 2 over the stride-1 pool
+                for kx in range(3):
+                    c2 += p1[2 * ky:2 * ky + h2, 2 * kx:2 * kx + w2_] @ w2[ky, kx]
+            np.maximum(c2, 0.0, out=c2)
+            p2 = np.maximum(np.maximum(c2[:-2, :-2], c2[2:, :-2]), np.maximum(c2[:-2, 2:], c2[2:, 2:]))
+            code = np.zeros((rows, nx, fc_w.shape[2]), dtype=np.float32)
+            for e in range(side):           # the linear layer, a 3x3 conv dilated by 4
+                for f in range(side):
+                    code += p2[4 * e:4 * e + rows, 4 * f:4 * f + nx] @ fc_w[side * e + f]
+            out[r0:r0 + rows] = np.tanh(code + fc_b)
+        return out
 
     @staticmethod
     def _im2col(h: int, w: int, c: int) -> np.ndarray:
@@ -450,9 +535,21 @@ class NumpyStep:
         """Observations without their step (m, F - 2) -> the embedding's input from them plus
         its bias (m, E): a step's embedding is then ``tanh(step @ W_step + code)``."""
         if self.patch:
-            point_obs = np.concatenate([self.patch_codes(point_obs[:, :self.cells]), point_obs[:, self.cells:]],
-                                       axis=1)
+            return self.codes_from(self.patch_codes(point_obs[:, :self.cells]), point_obs[:, self.cells:])
         return point_obs @ self.embed[0][2:] + self.embed[1]
+
+    def codes_from(self, cnn_codes: np.ndarray, extra: np.ndarray) -> np.ndarray:
+        """:meth:`point_codes` from the CNN's codes of the points' patches (m, E) and the
+        features after the patch (m, F - 2 - cells)."""
+        return np.concatenate([cnn_codes, extra], axis=1) @ self.embed[0][2:] + self.embed[1]
+
+    def world_codes(self, world, resolution: float) -> np.ndarray:
+        """:meth:`map_codes` of ``world``'s raster at ``resolution``, computed once per world
+        (kept while the world lives) and resolution."""
+        per_world = self._maps.setdefault(world, {})
+        if resolution not in per_world:
+            per_world[resolution] = self.map_codes(world.occupancy(resolution))
+        return per_world[resolution]
 
     def chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
         """Many steps in a row for P independent rows at once: state (P, layers*H + HEAD),

@@ -75,6 +75,16 @@ class HMMSteering:
     def advance(self, state, x_from, x_to, features):
         return self.score(state, x_from, x_to[None], None, features[None])[1][0]
 
+    # -- many expansions at once (the batched steer; the same numbers as one by one) -------
+    def observe_rows(self, problem, x_from, candidates, step_size) -> np.ndarray:
+        """The observer's features of B expansions: x_from (B, 2), candidates (B, k, 2) -> (B, k, F)."""
+        return self.observer.observe_rows(problem, x_from, candidates, step_size)
+
+    def score_rows(self, states, x_from, candidates, mu, features):
+        """:meth:`score` for B expansions: states (B, S), features (B, k, F) -> (B, k) and (B, k, S)
+        (the matrix products per expansion's (k, F) block, as one by one)."""
+        return self.score(states[:, None], x_from, candidates, mu, features)
+
     def _log_b(self, obs: np.ndarray) -> np.ndarray:
         """Emission log-densities (k, S) as two small matrix products (the Gaussian's
         quadratic expanded), which is what makes scoring k candidates cheap."""

@@ -44,9 +44,9 @@ def _agents_observer(observer) -> Agents:
 
 
 def _mixture(log_p: np.ndarray) -> np.ndarray:
-    """(k, pairs) log-likelihoods -> (k,) log of their equal-weight mixture."""
-    m = log_p.max(axis=1, keepdims=True)
-    return (m + np.log(np.exp(log_p - m).mean(axis=1, keepdims=True)))[:, 0]
+    """(..., pairs) log-likelihoods -> (...) log of their equal-weight mixture."""
+    m = log_p.max(axis=-1, keepdims=True)
+    return (m + np.log(np.exp(log_p - m).mean(axis=-1, keepdims=True)))[..., 0]
 
 
 class AgentsGRUSteering(GRUSteering):
@@ -83,6 +83,18 @@ class AgentsGRUSteering(GRUSteering):
         """The mixture over pairs of each pair's Gaussian density of the candidates' steps."""
         heads = state.reshape(-1, self.slot_size)[:, -HEAD:]                       # (pairs, 4)
         return _mixture(gaussian_log_density(heads[None], features[:, None, :2])), None
+
+    def score_rows(self, states, x_from, candidates, mu, features):
+        """:meth:`score` for B expansions: states (B, pairs * slot), features (B, k, 2) -> (B, k)."""
+        heads = states.reshape(len(states), -1, self.slot_size)[..., -HEAD:]           # (B, pairs, 4)
+        return _mixture(gaussian_log_density(heads[:, None], features[..., None, :2])), None
+
+    def advance_rows(self, states: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        p = len(states)
+        rows = states.reshape(-1, self.slot_size)                                       # (P * pairs, slot)
+        pairs = len(rows) // p
+        out = self._step.chain(rows, np.repeat(steps, pairs, axis=0)[None], codes.reshape(1, len(rows), -1))
+        return out[0].reshape(p, -1)
 
     def point_codes(self, problem, points: np.ndarray, step_size: float) -> np.ndarray:
         """Every pair's embedding input from the end point (m, pairs * E)."""
@@ -168,6 +180,13 @@ class AgentsHMMSteering(HMMSteering):
         log_p, nxt = super().score(state.reshape(-1, self.n_states), x_from, candidates, mu,
                                    self._pair_features(features))                # (k, pairs), (k, pairs, S)
         return _mixture(log_p), nxt.reshape(len(log_p), -1)
+
+    def score_rows(self, states, x_from, candidates, mu, features):
+        b, k = features.shape[:2]
+        pairs = self._pair_features(features.reshape(b * k, -1)).reshape(b, k, -1, len(self._columns))
+        log_p, nxt = HMMSteering.score(self, states.reshape(b, 1, -1, self.n_states), x_from, candidates, mu,
+                                       pairs)                                    # (B, k, pairs), (B, k, pairs, S)
+        return _mixture(log_p), nxt.reshape(b, k, -1)
 
     def observations(self, traces) -> tuple[np.ndarray, np.ndarray]:
         """Every trace's pair sequences (one per pair), concatenated, plus lengths."""
