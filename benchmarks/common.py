@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import statistics
+from pathlib import Path
 
 import numpy as np
 
@@ -49,6 +50,40 @@ def save_rows(path, rows: list[dict], ompl_log: str | None = None, seconds: floa
 
         for log in convert(path, ompl_log, seconds):
             print(f"wrote {log}")
+
+
+def stamp() -> str:
+    """Where a report's numbers come from: the full command line, the commit (``+`` when the
+    work tree had uncommitted changes), the date, and the machine's CPU count."""
+    import datetime
+    import os
+    import shlex
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args: str) -> str:
+        try:
+            done = subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True)
+            return done.stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return ""
+
+    commit = git("rev-parse", "--short", "HEAD") or "unknown"
+    if git("status", "--porcelain", "--untracked-files=no"):
+        commit += "+"
+    script = os.path.relpath(sys.argv[0], root) if sys.argv and sys.argv[0] else "python"
+    command = shlex.join(["python", script, *sys.argv[1:]])
+    return (f"`{command}` · commit {commit} · {datetime.date.today().isoformat()} · "
+            f"{os.cpu_count()} CPUs")
+
+
+def write_report(path, lines: list[str], title: str | None = None) -> None:
+    """Write a markdown report whose first line (after ``title``) is its :func:`stamp`, so
+    every table says which command, commit and day produced it."""
+    head = ([f"# {title}", ""] if title else []) + [f"Produced by {stamp()}.", ""]
+    Path(path).write_text("\n".join(head + lines) + "\n")
 
 
 def add_run_options(parser) -> None:
