@@ -430,3 +430,16 @@ def test_planning_point_codes_are_the_whole_map_table_of_the_cnn_codes():
     np.testing.assert_allclose(fast, model._step.point_codes(obs[:, 2:]), rtol=0, atol=1e-6)
     assert model.cheap_point_codes
     assert p.world in model._step._maps                                        # computed once for the world
+
+
+def test_map_codes_come_a_tile_at_a_time_and_equal_the_whole_map():
+    from derrt.models import map_codes
+
+    step = pretrained("bug_trap_gru")._step
+    grid = np.random.default_rng(5).random((75, 70)) < 0.25
+    table = step._map_table(grid)
+    rows, cols = np.array([0, 3, 40]), np.array([0, 69, 33])
+    codes = table.lookup(rows, cols)
+    tiles = {(r // map_codes.TILE, c // map_codes.TILE) for r, c in zip(rows, cols)}
+    assert table.done.sum() == len(tiles) < table.done.size                 # only the tiles asked for
+    np.testing.assert_array_equal(codes, step.map_codes(grid)[rows, cols])  # the same numbers as all at once

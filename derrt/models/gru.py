@@ -224,14 +224,14 @@ class GRUSteering:
         the step, through the CNN for a patch, times the embedding's weights): (m, E).
         A tree node's point never moves, so the planner computes this once per node.
 
-        With a single-raster :class:`~derrt.observers.LocalPatch` the CNN's codes of every
-        cell of the map come from one whole-map pass (:meth:`NumpyStep.map_codes`, made
-        on the first call for a world and kept while the world lives), and a point's code
-        is its cell's: a lookup instead of a CNN per node."""
+        With a single-raster :class:`~derrt.observers.LocalPatch` a point's CNN code is its
+        cell's, from the map's table (:class:`~derrt.models.map_codes.MapCodes`: fully
+        convolutional, a tile at a time as the tree reaches it, kept with the world): a
+        lookup instead of a CNN per node."""
         self._net()
         if self._map_codes_apply():
             rows, cols = self.observer.cells(problem, points)
-            cnn = self._step.world_codes(problem.world, self.observer.resolution)[rows, cols]
+            cnn = self._step.world_codes(problem.world, self.observer.resolution).lookup(rows, cols)
             return self._step.codes_from(cnn, self.observer.goal_features(problem, points, step_size))
         obs = self.observer.observe(problem, points, points, step_size)          # zero steps
         return self._step.point_codes(obs[:, 2:])
@@ -430,62 +430,18 @@ class NumpyStep:
         """The CNN's code of one flattened patch (cached for 0/1 patches)."""
         return self.patch_codes(cells[None])[0]
 
-    #: Output rows of :meth:`map_codes` computed per pass (bounds its memory: about 30 MB
-    #: per pass for a map 512 cells wide; each pass recomputes 10 rows of the second conv).
-    MAP_BAND = 48
-
     def map_codes(self, raster: np.ndarray) -> np.ndarray:
-        """The CNN's code of the patch around every cell of a (ny, nx) occupancy raster, in
-        one fully convolutional pass: (ny, nx, E).
+        """The CNN's code of the patch around every cell of a (ny, nx) occupancy raster, fully
+        convolutionally (:class:`~derrt.models.map_codes.MapCodes`): (ny, nx, E). Single-raster
+        patches only (no ``coarse``)."""
+        return self._map_table(raster).full()
 
-        The patch of cell (r, c) is the padded raster's window at (r, c) (outside the map
-        counts as occupied). Its 3x3 conv, 2x2 pool, 3x3 conv, 2x2 pool and linear layer
-        read the map at fixed offsets from (r, c), so each layer is computed once for the
-        whole map: the first conv at every position, the first pool with stride 1, the
-        second conv dilated by 2 over it, the second pool over offsets of 2, and the linear
-        layer as a 3x3 conv dilated by 4. That is about 40 thousand multiply-adds per cell,
-        against a million for a patch through the CNN alone (a 512 x 512 map: about 0.6 s on
-        one core). The numbers equal :meth:`patch_codes`' up to float32 rounding (the same
-        sums, grouped otherwise, in float32 throughout). Single-channel patches only (no
-        ``coarse`` raster).
-        """
+    def _map_table(self, raster: np.ndarray):
+        from .map_codes import MapCodes
+
         if not self.patch or self.channels != 1:
             raise InvalidInputError("whole-map codes need a CNN over one raster (a LocalPatch without coarse)")
-        n = self.patch
-        half = n // 2
-        padded = np.pad(np.asarray(raster, dtype=np.float32), half, constant_values=1.0)
-        (w1, b1), (w2, b2) = self.conv1, self.conv2
-        c_in = w2.shape[0] // 9
-        w2 = w2.reshape(3, 3, c_in, -1)                                        # (ky, kx, in, out)
-        side = ((n - 2) // 2 - 2) // 2                                          # the last pool's side: 3
-        # the linear layer's weights per (row, column) of the last pool: torch flattens (channel, row, column)
-        fc_w = self.fc[0].astype(np.float32)
-        fc_w = fc_w.reshape(-1, side * side, fc_w.shape[1]).transpose(1, 0, 2)  # (side * side, 64, E)
-        fc_b = self.fc[1].astype(np.float32)
-        ny, nx = raster.shape
-        out = np.empty((ny, nx, fc_w.shape[2]))
-        reach = 4 * (side - 1)              # the linear layer reads the last pool at offsets 0, 4, 8
-        for r0 in range(0, ny, self.MAP_BAND):
-            rows = min(self.MAP_BAND, ny - r0)
-            # the rows (and columns, over the whole width) of the second and first conv this band needs
-            h2, w2_ = rows + reach + 2, nx + reach + 2
-            h1, w1_ = h2 + 5, w2_ + 5
-            window = np.lib.stride_tricks.sliding_window_view(padded[r0:r0 + h1 + 2, :w1_ + 2], (3, 3))
-            c1 = np.maximum(window.reshape(-1, 9) @ w1 + b1, 0.0).reshape(h1, w1_, -1)
-            p1 = np.maximum(np.maximum(c1[:-1, :-1], c1[1:, :-1]), np.maximum(c1[:-1, 1:], c1[1:, 1:]))
-            c2 = np.empty((h2, w2_, w2.shape[3]), dtype=np.float32)
-            c2[:] = b2
-            for ky in range(3):             # the second conv, dilated by 2 over the stride-1 pool
-                for kx in range(3):
-                    c2 += p1[2 * ky:2 * ky + h2, 2 * kx:2 * kx + w2_] @ w2[ky, kx]
-            np.maximum(c2, 0.0, out=c2)
-            p2 = np.maximum(np.maximum(c2[:-2, :-2], c2[2:, :-2]), np.maximum(c2[:-2, 2:], c2[2:, 2:]))
-            code = np.zeros((rows, nx, fc_w.shape[2]), dtype=np.float32)
-            for e in range(side):           # the linear layer, a 3x3 conv dilated by 4
-                for f in range(side):
-                    code += p2[4 * e:4 * e + rows, 4 * f:4 * f + nx] @ fc_w[side * e + f]
-            out[r0:r0 + rows] = np.tanh(code + fc_b)
-        return out
+        return MapCodes(self, raster)
 
     @staticmethod
     def _im2col(h: int, w: int, c: int) -> np.ndarray:
@@ -543,12 +499,12 @@ class NumpyStep:
         features after the patch (m, F - 2 - cells)."""
         return np.concatenate([cnn_codes, extra], axis=1) @ self.embed[0][2:] + self.embed[1]
 
-    def world_codes(self, world, resolution: float) -> np.ndarray:
-        """:meth:`map_codes` of ``world``'s raster at ``resolution``, computed once per world
-        (kept while the world lives) and resolution."""
+    def world_codes(self, world, resolution: float):
+        """The :class:`~derrt.models.map_codes.MapCodes` of ``world``'s raster at ``resolution``:
+        one per world (kept while the world lives) and resolution, its tiles computed as asked."""
         per_world = self._maps.setdefault(world, {})
         if resolution not in per_world:
-            per_world[resolution] = self.map_codes(world.occupancy(resolution))
+            per_world[resolution] = self._map_table(world.occupancy(resolution))
         return per_world[resolution]
 
     def chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
