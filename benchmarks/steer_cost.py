@@ -22,11 +22,13 @@ running. Ratios are what to compare; absolute times depend on the machine.
     python benchmarks/steer_cost.py            # about 10 minutes on 2 cores
     python benchmarks/steer_cost.py --busy
     python benchmarks/steer_cost.py --quick
+    python benchmarks/steer_cost.py --checkout /tmp/derrt_before   # a git worktree of an earlier commit
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing
 import statistics
 import subprocess
@@ -35,12 +37,16 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import fmt, mean_ci, shipped, write_report
 
-import derrt
-from derrt.envs import bug_trap, narrow_passage, roundabout
-from derrt.envs.map_files import MapQueries
-from derrt.envs.occupancy import DISTANCE, STEP_SIZE
+if "--checkout" in sys.argv:   # time another checkout of derrt (e.g. the one before a change)
+    sys.path.insert(0, str(Path(sys.argv[sys.argv.index("--checkout") + 1]).resolve()))
+
+from common import fmt, mean_ci, shipped, write_report  # noqa: E402
+
+import derrt  # noqa: E402
+from derrt.envs import bug_trap, narrow_passage, roundabout  # noqa: E402
+from derrt.envs.map_files import MapQueries  # noqa: E402
+from derrt.envs.occupancy import DISTANCE, STEP_SIZE  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 MAPS = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
@@ -92,7 +98,7 @@ def paired(name: str, problem_of, samples: int, n: int) -> dict:
                      "steer_us": 1e6 * de.steer_time_s / de.samples,
                      "rrt_valid_us": 1e6 * rrt.time_s / max(rrt.valid_moves, 1),
                      "de_valid_us": 1e6 * de.time_s / max(de.valid_moves, 1),
-                     "setup_s": de.setup_time_s, "rrt_setup_s": rrt.setup_time_s})
+                     "setup_s": getattr(de, "setup_time_s", math.nan)})
     return {k: np.array([r[k] for r in rows]) for k in rows[0]}
 
 
@@ -121,6 +127,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="a few instances per family")
     ap.add_argument("--busy", action="store_true", help="measure beside a process that keeps the cores busy")
+    ap.add_argument("--checkout", metavar="DIR", help="time the derrt of another checkout (its report is named "
+                    "after the checkout's commit); compare ratios from runs made one after the other")
     args = ap.parse_args()
     stop = multiprocessing.Event()
     burner = None
@@ -154,7 +162,7 @@ def main() -> int:
                      f"{np.median(r['rrt_us']):.1f} | {np.median(r['de_us']):.1f} | {fmt(*mean_ci(ratio))} | | "
                      f"{np.median(r['steer_us']):.1f} | {fmt(*mean_ci(steer))} | |")
         print(lines[-1], flush=True)
-    if MAPS.is_dir():
+    if MAPS.is_dir() and not args.checkout:
         calls = [first_call(i) for i in range(2 if args.quick else 4)]
         lines += ["", "**First call, fresh process** (`plan(problem, model=occupancy_gru, time_limit=1.0)` on a "
                   "development map, the model loaded and the map read beforehand): wall time of the call "
@@ -164,6 +172,11 @@ def main() -> int:
         burner.join(timeout=10)
     lines += ["", f"{time.perf_counter() - t0:.0f} s in all."]
     name = "steer_cost" + ("_busy" if args.busy else "") + ("_quick" if args.quick else "")
+    if args.checkout:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=args.checkout, capture_output=True,
+                                text=True).stdout.strip()
+        lines.insert(0, f"derrt from the checkout at commit {commit} ({Path(derrt.__file__).parent}).\n")
+        name += f"_{commit}"
     write_report(RESULTS / f"{name}.md", lines, title="The learned steer's cost against RRT*'s iteration")
     print("\n".join(lines))
     return 0

@@ -167,6 +167,9 @@ class ModelSteer(Steer):
     tracks_nodes = True
     #: Iterations whose random draws are made in one call.
     DRAW_CHUNK = 64
+    #: Chunks are batched once the tree has this many nodes: in a smaller tree most of a
+    #: chunk's samples find a node added during the chunk nearer than the guessed one.
+    BATCH_NODES = 16
     #: Rejection-sampling tries per proposal-mode draw.
     TRIES = 16
 
@@ -289,7 +292,7 @@ class ModelSteer(Steer):
         return x_new
 
     def propose_chunk(self, tree: SearchTree, nears: np.ndarray, x_rands: np.ndarray) -> np.ndarray | None:
-        if not self._rows:
+        if not self._rows or tree.n < self.BATCH_NODES:
             return None
         t0 = time.perf_counter()
         self._draw_chunk()
