@@ -51,6 +51,7 @@ from common import (
     time_row,
     time_split,
     use_scheduler,
+    write_report,
 )
 
 import derrt
@@ -268,7 +269,7 @@ def main() -> int:
         runs, samples = (3, 2000) if args.quick else (10, 10000)
         text = "## Bug trap: where the time per iteration goes\n\nCommand: `python benchmarks/bug_trap.py " \
             f"--time-split{' --quick' if args.quick else ''}`\n\n" + time_split_table(runs, samples)
-        (RESULTS / f"bug_trap_time{suffix}.md").write_text(text + "\n")
+        write_report((RESULTS / f"bug_trap_time{suffix}.md"), text)
         print(text)
         return 0
     if args.replot:
@@ -285,7 +286,7 @@ def main() -> int:
                       not args.no_rrt)
         text = f"## DeRRT*/GRU ({args.model}) settings on the bug trap's val split\n\n" + table
         name = "" if args.model == "bug_trap_gru" else "_" + Path(args.model).stem
-        (RESULTS / f"bug_trap_sweep{name}{suffix}.md").write_text(text + "\n")
+        write_report((RESULTS / f"bug_trap_sweep{name}{suffix}.md"), text)
         print(text)
         return 0
     t0 = time.perf_counter()
@@ -349,7 +350,7 @@ def main() -> int:
     md.append(f"Tree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"
-    (RESULTS / f"bug_trap{suffix}.md").write_text(text)
+    write_report((RESULTS / f"bug_trap{suffix}.md"), text)
     print(text)
     return 0
 

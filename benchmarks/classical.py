@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_run_options, fmt, mean_ci, parallel, save_rows, shipped, use_scheduler, wilson
+from common import add_run_options, fmt, mean_ci, parallel, save_rows, shipped, use_scheduler, wilson, write_report
 
 import derrt
 from derrt.envs import bug_trap, narrow_passage
@@ -194,7 +194,7 @@ def main() -> int:
     for family in families:
         for budget in ("samples", "time"):
             lines += table(rows, family, budget)
-    (RESULTS / f"classical{suffix}.md").write_text("\n".join(lines))
+    write_report(RESULTS / f"classical{suffix}.md", lines)
     print("\n".join(lines))
     return 0
 

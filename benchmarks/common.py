@@ -79,9 +79,10 @@ def stamp() -> str:
             f"{os.cpu_count()} CPUs")
 
 
-def write_report(path, lines: list[str], title: str | None = None) -> None:
-    """Write a markdown report whose first line (after ``title``) is its :func:`stamp`, so
-    every table says which command, commit and day produced it."""
+def write_report(path, text: str | list[str], title: str | None = None) -> None:
+    """Write a markdown report (a string or its lines) whose first line (after ``title``) is
+    its :func:`stamp`, so every table says which command, commit and day produced it."""
+    lines = text.rstrip("\n").split("\n") if isinstance(text, str) else list(text)
     head = ([f"# {title}", ""] if title else []) + [f"Produced by {stamp()}.", ""]
     Path(path).write_text("\n".join(head + lines) + "\n")
 

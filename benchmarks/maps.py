@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_run_options, fmt, mean_ci, parallel, save_rows, shipped, use_scheduler, wilson
+from common import add_run_options, fmt, mean_ci, parallel, save_rows, shipped, use_scheduler, wilson, write_report
 
 import derrt
 from derrt.envs import occupancy_map
@@ -154,7 +154,7 @@ def main() -> int:
         text = (f"# {args.model} on maps it was not trained on\n\n`python benchmarks/maps.py"
                 f"{' --quick' if args.quick else ''}` ({time.perf_counter() - t0:.0f} s). The dev maps are "
                 "validation (../shared/maps), the procedural instances the generator's test split.\n\n" + text)
-    out.write_text(text + "\n")
+    write_report(out, text)
     print(text)
     print(f"wrote {out}")
     return 0

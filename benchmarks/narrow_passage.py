@@ -43,6 +43,7 @@ from common import (
     time_row,
     time_split,
     use_scheduler,
+    write_report,
 )
 
 import derrt
@@ -246,7 +247,7 @@ def main() -> int:
     if args.sweep == "hmm-states":
         text = "## DeRRT*/HMM: the number of states on the val split (k = 80, classic weight 0.2)\n\n" + \
             states_sweep(60 if args.quick else 200, args.jobs, args.traces)
-        (RESULTS / f"narrow_passage_sweep_hmm_states{quick}.md").write_text(text + "\n")
+        write_report((RESULTS / f"narrow_passage_sweep_hmm_states{quick}.md"), text)
         print(text)
         return 0
     if args.sweep:
@@ -254,13 +255,13 @@ def main() -> int:
         table = sweep(planner, 60 if args.quick else 200, args.jobs, tuple(args.modes.split(",")))
         text = f"## {planner} settings on the val split (600 samples)\n\n" + table
         name = "narrow_passage_sweep" + {"hmm": "", "hmm-paper": "_hmm_paper", "gru": "_gru"}[args.sweep] + quick
-        (RESULTS / f"{name}.md").write_text(text + "\n")
+        write_report((RESULTS / f"{name}.md"), text)
         print(text)
         return 0
     if args.generalise:
         text = ("## Passages no model was tuned on (val seeds; carried settings)\n\n"
                 + generalise(30 if args.quick else 100, args.jobs))
-        (RESULTS / f"narrow_passage_generalise{quick}.md").write_text(text + "\n")
+        write_report((RESULTS / f"narrow_passage_generalise{quick}.md"), text)
         print(text)
         return 0
     runs = 60 if args.quick else args.runs
@@ -308,7 +309,7 @@ def main() -> int:
     md.append(f"\nTree density on test instance 0: `{heat.relative_to(RESULTS.parent.parent)}`.")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"
-    (RESULTS / f"narrow_passage{suffix}.md").write_text(text)
+    write_report((RESULTS / f"narrow_passage{suffix}.md"), text)
     print(text)
     return 0
 

@@ -38,7 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_run_options, parallel, save_rows, shipped, use_scheduler, wilson
+from common import add_run_options, parallel, save_rows, shipped, use_scheduler, wilson, write_report
 
 import derrt
 from derrt.envs import roundabout
@@ -185,7 +185,7 @@ def equal_time(runs: int, n_jobs: int) -> int:
                          f"{1e3 * per_step(rs, 'planning_time_s'):.1f} |")
     lines.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(lines) + "\n"
-    (RESULTS / "roundabout_equal_time.md").write_text(text)
+    write_report((RESULTS / "roundabout_equal_time.md"), text)
     print(text)
     return 0
 
@@ -215,7 +215,7 @@ def sweep(which: str, runs: int, jobs: int) -> int:
         md.append(f"| {k} | {w} | {by[0]:.2f} | {by[1]:.2f} | {np.mean(by):.3f} | {m:.1f} ± {se:.1f} |")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"
-    (RESULTS / f"roundabout_sweep_{which}.md").write_text(text)
+    write_report((RESULTS / f"roundabout_sweep_{which}.md"), text)
     print(text)
     return 0
 
@@ -266,7 +266,7 @@ def ablation(runs: int, jobs: int) -> int:
         md.append(f"| {w} | {sp} | " + " | ".join(cells) + " |")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"
-    (RESULTS / "roundabout_ablation.md").write_text(text)
+    write_report((RESULTS / "roundabout_ablation.md"), text)
     print(text)
     return 0
 
@@ -293,7 +293,7 @@ def paired() -> int:
             md.append(f"| {p} | {n} | {d.mean():+.2f} | {lo:+.2f} to {hi:+.2f} | {int((d > 0).sum())} | "
                       f"{int((d < 0).sum())} |")
     text = "\n".join(md) + "\n"
-    (RESULTS / "roundabout_paired.md").write_text(text)
+    write_report((RESULTS / "roundabout_paired.md"), text)
     print(text)
     return 0
 
@@ -378,7 +378,7 @@ def main() -> int:
                   f"`{fig.relative_to(RESULTS.parent.parent)}`.")
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"
-    (RESULTS / f"roundabout{suffix}.md").write_text(text)
+    write_report((RESULTS / f"roundabout{suffix}.md"), text)
     print(text)
     return 0
 

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from common import write_report
 
 import derrt
 from derrt.collision import make_checker
@@ -140,7 +141,7 @@ def main() -> None:
     md += [f"| {c['world']} | {c['edges']} | {c['backend']} | {c['single_us']:.1f} | "
            f"{c['batch64_us_per_motion']:.1f} |" for c in coll]
     text = "\n".join(md) + "\n"
-    (RESULTS / f"speed{suffix}.md").write_text(text)
+    write_report(RESULTS / f"speed{suffix}.md", text)
     print(text)
 
 
