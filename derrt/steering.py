@@ -160,8 +160,11 @@ class ModelSteer(Steer):
     the chosen motions in one batch. Iteration ``j`` takes its precomputed proposal
     when its nearest node is still the guessed one and that node's state has not
     changed since (rewiring did not move it); otherwise it proposes one by one, from
-    the same random draws. Each row's numbers are those of the one-by-one steer, so
-    the tree is the same as with ``batch=False`` for the same seed (tested).
+    the same random draws. Each row's observations, scores and draw are the one-by-one
+    steer's bit for bit; states refreshed for many nodes at once agree with one node's
+    to rounding (1e-16), which could change a draw only by landing within that of a
+    boundary. So the tree is the same as with ``batch=False`` for the same seed (tested
+    for every model kind, and checked against the previous release's trees).
     """
 
     tracks_nodes = True

@@ -253,3 +253,27 @@ def test_time_limit_covers_setup_and_stats_report_it():
     assert r.stats.setup_time_s + r.stats.time_s == pytest.approx(0.5, abs=0.05)
     if r.solved:                                     # first solutions count from the call, setup included
         assert r.stats.first_solution_time >= r.stats.setup_time_s
+
+
+class ThreadRecordingSteer(Steer):
+    """Records the BLAS libraries' thread counts while the planner runs."""
+
+    def bind(self, tree, step_size, rng, problem=None):
+        from threadpoolctl import threadpool_info
+
+        self.blas_threads = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+        super().bind(tree, step_size, rng, problem)
+
+
+def test_planning_runs_with_blas_on_one_thread_and_leaves_it_as_it_was():
+    from threadpoolctl import threadpool_info
+
+    def blas():
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    before = blas()
+    steer = ThreadRecordingSteer()
+    problem = derrt.Problem(derrt.World([(0, 100), (0, 100)]), (5, 5), (95, 95), goal_radius=5)
+    derrt.plan(problem, steer=steer, max_samples=100, seed=0)
+    assert steer.blas_threads and set(steer.blas_threads) == {1}
+    assert blas() == before
