@@ -180,7 +180,7 @@ def _plan(args: argparse.Namespace) -> int:
     cost = f"{result.cost:.3f}" if result.solved else "inf"
     print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "
           f"valid_moves={s.valid_moves} rejected_moves={s.rejected_moves} "
-          f"collision_checks={s.collision_checks} time={s.time_s:.3f}s "
+          f"collision_checks={s.collision_checks} time={s.time_s:.3f}s setup_time={s.setup_time_s:.3f}s "
           f"first_solution_sample={s.first_solution_sample}"
           + (f" steer_time={s.steer_time_s:.3f}s" if args.model else ""))
     if args.out:

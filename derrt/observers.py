@@ -57,7 +57,34 @@ class RowObserver(Observer, Protocol):
         """The first two features only: (B, k, 2)."""
 
 
-class Landmarks:
+class _StepThenPoint:
+    """An observer whose features are the step followed by what its end point alone gives
+    (``_point_features``, into ``out[..., 2:]``): one observation of a batch of steps, or of
+    B expansions' candidates at once (``observe_rows``)."""
+
+    _problem: Problem | None
+
+    def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        p = _points(points)
+        out = np.empty((len(p), self._width()))
+        out[:, :2] = self.steps(problem, x_from, p, step_size)
+        self._point_features(p, step_size, out)
+        return out
+
+    def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
+                     step_size: float) -> np.ndarray:
+        if problem is not self._problem:
+            self._prepare(problem)
+        out = np.empty((*points.shape[:2], self._width()))
+        out[..., :2] = self.steps_rows(problem, x_from, points, step_size)
+        self._point_features(points, step_size, out)
+        return out
+
+
+class Landmarks(_StepThenPoint):
     """The narrow passage's features, as in the paper, in the passage's own frame.
 
     With the passage's corners as the problem's landmarks (entrance lower, entrance
@@ -87,7 +114,7 @@ class Landmarks:
     diagonal, as the paper normalises coordinates by the map. (Measuring them in
     steering ranges instead, which would make them size-free, was tried and did much
     worse on the val split -- the test passages are longer than any training one, and
-    only relative to the map do the two line up; docs/benchmarks.md.)
+    only relative to the map do the two line up; docs/notes.md.)
     """
 
     name = "landmarks"
@@ -122,24 +149,8 @@ class Landmarks:
         self._signed = (self._frame, self._frame * np.array([1.0, -1.0]))
         self._problem = problem
 
-    def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
-                step_size: float) -> np.ndarray:
-        if problem is not self._problem:
-            self._prepare(problem)
-        p = _points(points)
-        out = np.empty((len(p), len(self.feature_names)))
-        out[:, :2] = self.steps(problem, x_from, p, step_size)
-        self._point_features(p, step_size, out)
-        return out
-
-    def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
-                     step_size: float) -> np.ndarray:
-        if problem is not self._problem:
-            self._prepare(problem)
-        out = np.empty((*points.shape[:2], len(self.feature_names)))
-        out[..., :2] = self.steps_rows(problem, x_from, points, step_size)
-        self._point_features(points, step_size, out)
-        return out
+    def _width(self) -> int:
+        return len(self.feature_names)
 
     def _point_features(self, p: np.ndarray, step_size: float, out: np.ndarray) -> None:
         """Every feature after the step, of points (..., 2), into ``out[..., 2:]`` (the
@@ -333,7 +344,7 @@ class LocalPatch:
         return {"size": self.size, "resolution": self.resolution} | extra
 
 
-class Agents:
+class Agents(_StepThenPoint):
     """The robot's step, its goal and every other agent, in the frame of the way to the goal.
 
     The frame is the problem's: its first axis points from the start to the goal,
@@ -390,24 +401,8 @@ class Agents:
     def n_agents(self, problem: Problem) -> int:
         return 0 if problem.agents is None else len(problem.agents)
 
-    def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
-                step_size: float) -> np.ndarray:
-        if problem is not self._problem:
-            self._prepare(problem)
-        p = np.atleast_2d(np.asarray(points, dtype=float))
-        out = np.empty((len(p), 5 + 5 * len(self._agent_pos)))
-        out[:, :2] = self.steps(problem, x_from, p, step_size)
-        self._point_features(p, step_size, out)
-        return out
-
-    def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
-                     step_size: float) -> np.ndarray:
-        if problem is not self._problem:
-            self._prepare(problem)
-        out = np.empty((*points.shape[:2], 5 + 5 * len(self._agent_pos)))
-        out[..., :2] = self.steps_rows(problem, x_from, points, step_size)
-        self._point_features(points, step_size, out)
-        return out
+    def _width(self) -> int:
+        return 5 + 5 * len(self._agent_pos)
 
     def _point_features(self, p: np.ndarray, step_size: float, out: np.ndarray) -> None:
         """Every feature after the step, of points (..., 2), into ``out[..., 2:]`` (the

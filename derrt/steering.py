@@ -146,7 +146,7 @@ class ModelSteer(Steer):
     rewiring moved, the cached state is marked stale and recomputed from the
     nearest up-to-date ancestor when the node is next expanded (:meth:`state`).
     Most nodes are never expanded again, so this costs far less than recomputing
-    eagerly (docs/benchmarks.md). ``time_s`` is the wall-clock time spent in the
+    eagerly (docs/notes.md). ``time_s`` is the wall-clock time spent in the
     steer during the planning loop (proposals, state upkeep, node bookkeeping),
     reported as ``Stats.steer_time_s``; the root's state (in ``bind``) is setup
     (``Stats.setup_time_s``).

@@ -25,8 +25,8 @@ CASES = {
     "narrow_passage_hmm": (lambda s: narrow_passage("val", s).problem, 400),
     "narrow_passage_gru": (lambda s: narrow_passage("val", s).problem, 400),
     "bug_trap_gru": (lambda s: bug_trap("val", s).problem, 600),
-    "roundabout_gru": (lambda s: roundabout(2 + s % 5, "val", s).problem, 200),
-    "roundabout_hmm": (lambda s: roundabout(2 + s % 5, "val", s).problem, 200),
+    "roundabout_gru": (lambda s: roundabout(2 + s % 5, "val", s).problem, 300),
+    "roundabout_hmm": (lambda s: roundabout(2 + s % 5, "val", s).problem, 300),
 }
 
 
@@ -58,8 +58,9 @@ def test_the_batched_steer_grows_the_one_by_one_tree(name, seed, k, w):
     assert np.array_equal(a.tree.costs, b.tree.costs) and a.stats.samples == b.stats.samples
     assert (a.stats.valid_moves, a.stats.rejected_moves) == (b.stats.valid_moves, b.stats.rejected_moves)
     assert_tree_consistent(problem, a.tree)
-    # the batch did the work: many iterations took their precomputed proposal (most in larger trees)
-    assert batched.reused > 0.2 * a.stats.samples
+    # the batch did the work: many iterations after the first chunk (a tree too small to batch)
+    # took their precomputed proposal (most, in larger trees)
+    assert batched.reused > 0.2 * (a.stats.samples - ModelSteer.DRAW_CHUNK)
 
 
 def _random_rows(problem, rng, b=6, k=7, step=4.0):
