@@ -289,10 +289,7 @@ class LocalPatch:
         if problem is not self._problem:
             self._prepare(problem)
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        out = []
-        for windows, shape, resolution in self._levels:
-            cell = np.clip(np.floor((p - self._low) / resolution).astype(int), 0, shape)
-            out.append(windows[cell[:, 1], cell[:, 0]])
+        out = [windows[self._cells(p, shape, resolution)] for windows, shape, resolution in self._levels]
         return out[0] if len(out) == 1 else np.stack(out, axis=1)
 
     def cells(self, problem: Problem, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -301,7 +298,11 @@ class LocalPatch:
         if problem is not self._problem:
             self._prepare(problem)
         _, shape, resolution = self._levels[0]
-        cell = np.clip(np.floor((points - self._low) / resolution).astype(int), 0, shape)
+        return self._cells(points, shape, resolution)
+
+    def _cells(self, p: np.ndarray, shape: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, columns) of the cells of ``resolution`` holding points ``p``, clipped to the map."""
+        cell = np.clip(np.floor((p - self._low) / resolution).astype(int), 0, shape)
         return cell[:, 1], cell[:, 0]
 
     def goal_features(self, problem: Problem, points: np.ndarray, step_size: float) -> np.ndarray:

@@ -144,7 +144,7 @@ class Stats:
     checkpoints: tuple[Checkpoint, ...] = ()
     steer_time_s: float = 0.0    # of time_s, spent in a learned steer (proposals, model states)
     setup_time_s: float = 0.0    # before the loop: the collision checker, the steer's binding (a model's
-    # whole-map codes, its root state); inside time_limit, not in time_s
+    # root state and code); inside time_limit, not in time_s
 
     @property
     def valid_move_fraction(self) -> float:
