@@ -26,10 +26,10 @@ class Problem:
     """A world, a start, a goal region (a ball) and the robot's radius.
 
     ``landmarks`` is an optional (m, 2) array of points observers may use (for a
-    narrow passage: its four corners, see DESIGN §3). ``agents`` is an optional
-    (n, 4) array of other agents' positions and velocities ``(x, y, vx, vy)`` at
-    planning time (velocity: displacement per time step) for observers that watch
-    them (:class:`derrt.observers.Agents`); the planner itself never reads it --
+    narrow passage: its four corners, entrance lower, entrance upper, exit lower,
+    exit upper). ``agents`` is an optional (n, 4) array of other agents' positions
+    and velocities ``(x, y, vx, vy)`` at planning time (velocity: displacement per
+    time step) for observers that watch them (:class:`derrt.observers.Agents`); the planner itself never reads it --
     agents are obstacles only where the world draws them.
     """
 

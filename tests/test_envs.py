@@ -117,14 +117,10 @@ def test_bug_trap_splits_scale_and_errors():
         bug_trap("default", scale=0.9)
 
 
-def test_the_roundabout_is_a_registered_environment_and_old_module_names_still_work():
-    import derrt.episodes
-    import derrt.joint
-    from derrt import agents
+def test_the_roundabout_is_a_registered_environment():
     from derrt.envs import ENVS, roundabout
 
     sc = ENVS["roundabout"]("test", 5)
     assert sc.n_agents == 4 and np.array_equal(sc.tracks, roundabout(4, "test", 5).tracks)
-    assert derrt.episodes.simulate is agents.simulate and derrt.joint.joint_planner is agents.joint_planner
     with pytest.raises(derrt.InvalidInputError, match="collect_episode_traces"):
         derrt.collect_traces("roundabout", 2)

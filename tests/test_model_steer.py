@@ -134,7 +134,7 @@ def test_save_load_round_trip_and_bad_files(hmm, tmp_path):
     np.testing.assert_allclose(again.score(again.initial_state(problem), np.array([9.0, 9.0]), cands, None, f)[0],
                                hmm.score(hmm.initial_state(problem), np.array([9.0, 9.0]), cands, None, f)[0])
     (tmp_path / "junk.npz").write_bytes(b"junk")
-    with pytest.raises(derrt.InvalidInputError, match="not a readable derrt model file"):
+    with pytest.raises(derrt.InvalidInputError, match=r"not a derrt model file \(not an .npz archive\)"):
         load(tmp_path / "junk.npz")
     np.savez(tmp_path / "foreign.npz", weights=np.zeros(3))
     with pytest.raises(derrt.InvalidInputError, match="not a derrt model file"):
@@ -200,7 +200,7 @@ def test_malformed_model_contents_are_clear_errors(hmm, tmp_path):
     (tmp_path / "cut.npz").write_bytes(raw[: len(raw) // 2])
     (tmp_path / "empty.npz").write_bytes(b"")
     for name in ("cut.npz", "empty.npz"):
-        with pytest.raises(derrt.InvalidInputError, match="not a readable derrt model file"):
+        with pytest.raises(derrt.InvalidInputError, match="not a derrt model file"):
             load(tmp_path / name)
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}

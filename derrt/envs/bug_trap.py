@@ -1,4 +1,4 @@
-"""The bug trap (DESIGN §5): a walled chamber whose only exit is a channel pointing inward.
+"""The bug trap of the paper's bug-trap experiment: a walled chamber whose only exit is a channel pointing inward.
 
 Our own parametric trap from the nominal dimensions of OMPL's bug trap (whose mesh
 may not be redistributed). World units; a 110x110 map (bounds +-55) inside a frame
@@ -15,8 +15,7 @@ wall; the goal is uniform in the free space outside the trap, at least 2 units c
 of the trap and the frame. ``bug_trap("default")`` is the untransformed trap with
 the start in the lower pocket at (7.02, -12.0) and the goal at (-36.98, -10.0).
 
-Train, test and val instances come from disjoint seed streams (as in
-:mod:`.narrow_passage`). The observer of a learned model sees the world as a raster of
+Train, test and val instances come from disjoint seed streams (:mod:`.splits`). The observer of a learned model sees the world as a raster of
 one cell per unit (110x110, :class:`derrt.observers.LocalPatch`).
 """
 
@@ -31,8 +30,8 @@ from .. import _validate
 from ..exceptions import InvalidInputError
 from ..problem import Problem
 from ..world import World
-from .narrow_passage import SPLITS, split_rng
 from .scenario import Scenario
+from .splits import SPLITS, split_rng
 
 HALF = 55.0             # the map is [-HALF, HALF]^2
 FRAME = 5.0             # frame wall thickness
@@ -78,7 +77,7 @@ def _uniform_in(geom, rng: np.random.Generator) -> tuple[float, float]:
 
 
 def bug_trap(split: str = "test", seed: int = 0, *, scale: float = 1.0) -> Scenario:
-    """One bug-trap instance (``split="default"``: the untransformed trap of DESIGN §5)."""
+    """One bug-trap instance (``split="default"``: the untransformed trap described above)."""
     scale = _validate.real("scale", scale, minimum=0.5)
     if scale > 1.4:
         raise InvalidInputError(f"scale must be <= 1.4 for the trap to fit the frame, got {scale}")

@@ -12,7 +12,7 @@ from .scenario import Scenario
 
 
 def _channel() -> Scenario:
-    """DESIGN §3's example: a wall across a 60x30 map with a 1 m channel through it."""
+    """The README's example: a wall across a 60x30 map with a 1 m channel through it."""
     world = World([(0.0, 60.0), (0.0, 30.0)], [box(20, 0, 42, 13.5), box(20, 14.5, 42, 30)])
     corners = [(20, 13.5), (20, 14.5), (42, 13.5), (42, 14.5)]
     return Scenario("channel", Problem(world, (5.0, 5.0), (55.0, 25.0), goal_radius=1.5,

@@ -21,8 +21,8 @@ from .. import _validate
 from ..exceptions import InvalidInputError, InvalidTypeError
 from ..problem import Problem
 from ..world import World
-from .narrow_passage import split_rng
 from .scenario import Scenario
+from .splits import split_rng
 
 #: Tries at drawing a start and goal before a map is declared unable to hold a query.
 TRIES = 1000

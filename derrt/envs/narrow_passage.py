@@ -1,4 +1,4 @@
-"""The long narrow passage (DESIGN §5): a wall across the map with one horizontal channel.
+"""The long narrow passage of the paper's Table I: a wall across the map with one horizontal channel.
 
 train: a 30x30 map, channel width ~U(1.0, 1.5), length ~U(7, 26), centred
 horizontally, centre height uniform over the map (1 m from the borders). test: a
@@ -11,8 +11,8 @@ run, so that RRT* lands near the paper's 3-5% at 600 samples: on calibration see
 10000-10299 (never used for results) it solved 4.7% +- 1.2% (goal bias 0.05, point
 robot). Narrower channels mattered most; channel length little below ~26 m. Start uniform left
 of the wall, goal uniform right of it, both at least 1 m clear of it. Goal radius 1.5,
-step size 6. The channel's four corners travel as the problem's landmarks, in DESIGN
-§3's order: entrance lower, entrance upper, exit lower, exit upper.
+step size 6. The channel's four corners travel as the problem's landmarks, in this order:
+entrance lower, entrance upper, exit lower, exit upper.
 
 Train and test instances come from disjoint seed streams: the split is part of the
 seed sequence, so ``narrow_passage("train", 3)`` and ``narrow_passage("test", 3)``
@@ -26,13 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 from shapely.geometry import box
 
-from .. import _validate
-from ..exceptions import InvalidInputError
 from ..problem import Problem
 from ..world import World
 from .scenario import Scenario
+from .splits import split_rng
 
-SPLITS = {"train": 0, "test": 1, "val": 2}
 STEP_SIZE = 6.0
 GOAL_RADIUS = 1.5
 CLEARANCE = 1.0  # start and goal keep at least this far from the wall
@@ -55,14 +53,6 @@ SPECS = {
     # without ever looking at the test instances
     "val": PassageSpec(60.0, 30.0, (0.2, 0.35), (26.0, 40.0)),
 }
-
-
-def split_rng(split: str, seed: int) -> np.random.Generator:
-    """The generator of one split's instance ``seed``: disjoint streams per split."""
-    if split not in SPLITS:
-        raise InvalidInputError(f"unknown split {split!r}; valid splits are {sorted(SPLITS)!r}")
-    seed = _validate.integer("seed", seed, minimum=0)
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(SPLITS[split],)))
 
 
 def narrow_passage(split: str = "test", seed: int = 0, *, spec: PassageSpec | None = None) -> Scenario:

@@ -1,8 +1,9 @@
-"""Procedural occupancy-grid maps: forests, rooms with doors and mazes (issue #13's general model).
+"""Procedural occupancy-grid maps: forests, rooms with doors and mazes, where the
+general map model (``occupancy_gru``) learns.
 
 A model meant for maps nobody here drew must learn from many kinds of map, none of
-them the real ones it is judged on (``../shared/maps`` stays a development set). Each
-instance is a 128 x 128 grid at one cell per unit, of one of three kinds:
+them the real ones it is judged on (the MovingAI maps of the benchmarks stay a
+development set). Each instance is a 128 x 128 grid at one cell per unit, of one of three kinds:
 
 - ``forest``: discs (radius 2-8) and boxes (sides 2-14, any rotation), 8-30% of the area;
 - ``rooms``: a grid of rooms 14-32 cells across with walls 1-2 cells thick, joined by
@@ -27,8 +28,8 @@ from ..exceptions import InvalidInputError
 from ..problem import Problem
 from ..world import World
 from .map_files import free_query
-from .narrow_passage import split_rng
 from .scenario import Scenario
+from .splits import split_rng
 
 SIZE = 128
 KINDS = ("forest", "rooms", "maze")

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import importlib
 import json
-import zipfile
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-
+from .._npz import read_npz
 from ..exceptions import InvalidInputError
 from ..observers import observer_from_config
 from .base import MODEL_FORMAT, SteeringSettings, default_steering
@@ -39,16 +37,13 @@ def model_class(kind: str):
 
 def load(path: str | Path):
     """Load a model saved with ``model.save(path)``."""
+    arrays = read_npz(path, "derrt model file")
+    if HEADER not in arrays:
+        raise InvalidInputError(f"{path} is not a derrt model file (an .npz archive without derrt's header)")
     try:
-        with np.load(path, allow_pickle=False) as f:
-            if HEADER not in f.files:
-                raise InvalidInputError(f"{path} is not a derrt model file (no header)")
-            header = json.loads(str(f[HEADER]))
-            arrays = {k: f[k] for k in f.files if k != HEADER}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        if isinstance(exc, InvalidInputError):
-            raise
-        raise InvalidInputError(f"{path} is not a readable derrt model file: {exc}") from exc
+        header = json.loads(str(arrays.pop(HEADER)))
+    except ValueError as exc:
+        raise InvalidInputError(f"{path}: the model header is not JSON ({exc})") from None
     if not isinstance(header, dict) or not isinstance(header.get("hyper"), dict) \
             or not isinstance(header.get("observer_config"), dict):
         raise InvalidInputError(f"{path}: the model header is malformed")
