@@ -11,7 +11,7 @@ Each benchmark's settings are the val-chosen ones of its Table (narrow passage H
 weight 0.2, GRU k 80, weight 0; bug trap k 40, weight 0.2; roundabout GRU k 10,
 weight 0.2, HMM k 40, weight 0.2), passed explicitly so that both checkouts plan the
 same planner; val instances, planner seed = instance, one process. Where a checkout
-ships a model's paper-faithful version (``NAME_paper``, from issue #12 on) that one is
+ships a model's paper-faithful version (``NAME_paper``) that one is
 timed, so that checkouts before and after the improved models time the same models.
 """
 

@@ -13,8 +13,8 @@ Families (fixed seeds; planner seed = instance number):
 - ``narrow passage``: test instances 0..n-1 of Table I, step 6, 600 samples / 0.1 s,
   model ``narrow_passage_gru``;
 - ``bug trap``: test instances 0..n-1, step 4, 4,000 samples / 0.5 s, model ``bug_trap_gru``;
-- ``maps`` (**validation**, not test): 4 queries on each of the 8 MovingAI mazes in
-  ``../shared/maps`` (start and goal uniform among free cell centres, 64 to 128 units
+- ``maps`` (**validation**, not test): 4 queries on each of the 8 MovingAI mazes of
+  ``common.DEV_MAPS`` (start and goal uniform among free cell centres, 64 to 128 units
   apart, seed 0), step 4, 20,000 samples / 1.5 s, model ``occupancy_gru`` (trained on
   procedural maps only; ``benchmarks/maps.py`` has the fuller comparison on these maps).
 
@@ -39,13 +39,24 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_run_options, fmt, mean_ci, parallel, save_rows, shipped, use_scheduler, wilson, write_report
+from common import (
+    DEV_MAPS,
+    add_run_options,
+    fmt,
+    mean_ci,
+    parallel,
+    save_rows,
+    shipped,
+    use_scheduler,
+    wilson,
+    write_report,
+)
 
 import derrt
 from derrt.envs import bug_trap, narrow_passage
 
 RESULTS = Path(__file__).resolve().parent / "results"
-MAPS = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
+MAPS = DEV_MAPS
 RUNNER = Path(__file__).resolve().parent / "ompl_runner.py"
 #: family: (instances, step, samples, seconds, model)
 FAMILIES = {"narrow passage": (50, 6.0, 600, 0.1, "narrow_passage_gru"),

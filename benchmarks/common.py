@@ -8,12 +8,18 @@ the same run (docs/benchmarks.md).
 from __future__ import annotations
 
 import math
+import os
 import statistics
 from pathlib import Path
 
 import numpy as np
 
 from derrt.models import load, pretrained
+
+#: The development maps: the eight 512 x 512 MovingAI mazes ``maze512-{4,8,16,32}-{0,1}.map``
+#: (corridors 4-32 cells; movingai.com's benchmark sets), for validation only, never training.
+#: They are not shipped: put them in ``benchmarks/dev_maps/`` or point ``DERRT_DEV_MAPS`` at them.
+DEV_MAPS = Path(os.environ.get("DERRT_DEV_MAPS", Path(__file__).resolve().parent / "dev_maps"))
 
 _models: dict = {}
 

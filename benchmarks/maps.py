@@ -1,8 +1,8 @@
 """DeRRT* with the general occupancy model (``occupancy_gru``) on maps it was not trained on.
 
 Three families, fixed seeds (planner seed = query number):
-- ``dev maps`` (**validation**, never training or tuning): the 8 MovingAI mazes in
-  ``../shared/maps`` (512 x 512, corridors 4-32 cells), 8 queries on each -- query i on
+- ``dev maps`` (**validation**, never training or tuning): the 8 MovingAI mazes of
+  ``common.DEV_MAPS`` (512 x 512, corridors 4-32 cells), 8 queries on each -- query i on
   map i % 8 in sorted order, start and goal free cell centres 30-100 units apart in one
   4-connected free region (``derrt.envs.map_files.MapQueries``, the procedural maps'
   range, stream ``val``);
@@ -29,7 +29,18 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import add_run_options, fmt, mean_ci, parallel, save_rows, shipped, use_scheduler, wilson, write_report
+from common import (
+    DEV_MAPS,
+    add_run_options,
+    fmt,
+    mean_ci,
+    parallel,
+    save_rows,
+    shipped,
+    use_scheduler,
+    wilson,
+    write_report,
+)
 
 import derrt
 from derrt.envs import occupancy_map
@@ -37,7 +48,7 @@ from derrt.envs.map_files import MapQueries
 from derrt.envs.occupancy import DISTANCE, STEP_SIZE
 
 RESULTS = Path(__file__).resolve().parent / "results"
-MAPS = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
+MAPS = DEV_MAPS
 PLANNERS = ("RRT* (default step)", f"RRT* (step {STEP_SIZE:g})", "DeRRT*")
 #: family: (queries, seconds, samples)
 FAMILIES = {"dev maps": (64, 1.5, 20_000), "procedural test": (60, 0.5, 4_000)}
@@ -153,7 +164,8 @@ def main() -> int:
         out = RESULTS / f"maps{suffix}.md"
         text = (f"# {args.model} on maps it was not trained on\n\n`python benchmarks/maps.py"
                 f"{' --quick' if args.quick else ''}` ({time.perf_counter() - t0:.0f} s). The dev maps are "
-                "validation (../shared/maps), the procedural instances the generator's test split.\n\n" + text)
+                "validation (the MovingAI mazes of common.DEV_MAPS), the procedural instances the "
+                "generator's test split.\n\n" + text)
     write_report(out, text)
     print(text)
     print(f"wrote {out}")

@@ -1,6 +1,6 @@
 """Speed of derrt's RRT* on the problem OMPL's reference timing uses, and where time goes.
 
-Problem (as ../shared/tools/ompl_speed.py): an empty 100x100 square, start (5, 5),
+Problem (as benchmarks/ompl_speed.py times OMPL's RRT* on): an empty 100x100 square, start (5, 5),
 goal (95, 95) radius 5, range 28.28 (0.2 x diagonal), goal bias 0.05, k-nearest
 rewiring. Reports the median over seeds of microseconds per iteration at 2k, 10k and
 50k iterations, collision checks per iteration, a profile of one 10k run, and the
@@ -27,15 +27,15 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import write_report
+from common import DEV_MAPS, write_report
 
 import derrt
 from derrt.collision import make_checker
 from derrt.envs import demo
 
 RESULTS = Path(__file__).resolve().parent / "results"
-MAZE = Path(__file__).resolve().parents[1].parent / "shared" / "maps" / "maze512-8-0.map"
-OMPL_SCRIPT = Path(__file__).resolve().parents[1].parent / "shared" / "tools" / "ompl_speed.py"
+MAZE = DEV_MAPS / "maze512-8-0.map"
+OMPL_SCRIPT = Path(__file__).resolve().parent / "ompl_speed.py"
 
 
 def time_rrtstar(n: int, seed: int) -> dict:

@@ -10,7 +10,7 @@ seed one after the other in one process, and the paired ratios are taken per ins
   root state), which ``time_limit`` covers.
 
 Families: the narrow passage (test split, 600 samples), the bug trap (test split, 4,000
-samples), the development maps (``../shared/maps``, 512 x 512 MovingAI mazes; queries as
+samples), the development maps (``common.DEV_MAPS``, 512 x 512 MovingAI mazes; queries as
 ``benchmarks/maps.py`` draws them, 10,000 samples; validation only) and the roundabout
 (test episodes, 100 samples per replanning step; planning time per step). A first call
 of ``plan(..., time_limit=1.0)`` on a development map is timed in a fresh process.
@@ -41,7 +41,7 @@ import numpy as np
 if "--checkout" in sys.argv:   # time another checkout of derrt (e.g. the one before a change)
     sys.path.insert(0, str(Path(sys.argv[sys.argv.index("--checkout") + 1]).resolve()))
 
-from common import fmt, mean_ci, shipped, write_report  # noqa: E402
+from common import DEV_MAPS, fmt, mean_ci, shipped, write_report  # noqa: E402
 
 import derrt  # noqa: E402
 from derrt.envs import bug_trap, narrow_passage, roundabout  # noqa: E402
@@ -49,7 +49,7 @@ from derrt.envs.map_files import MapQueries  # noqa: E402
 from derrt.envs.occupancy import DISTANCE, STEP_SIZE  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
-MAPS = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
+MAPS = DEV_MAPS
 
 
 def dev_map(i: int) -> derrt.Problem:

@@ -1,4 +1,4 @@
-"""The procedural occupancy maps behind issue #13's general model."""
+"""The procedural occupancy maps the general map model (occupancy_gru) trains on."""
 
 from __future__ import annotations
 

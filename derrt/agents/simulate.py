@@ -1,4 +1,4 @@
-"""Planning among moving agents: replan every time step, move one bounded step (issue #5).
+"""Planning among moving agents: replan every time step, move one bounded step.
 
 ``simulate(scenario)`` runs one episode of a :class:`derrt.envs.roundabout.Roundabout`.
 At every time step the robot plans from where it is with ``samples_per_step``
