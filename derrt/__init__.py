@@ -14,7 +14,7 @@ Quick start::
 from . import collision, envs
 from .agents import Episode, simulate
 from .envs import Scenario
-from .exceptions import DerrtError, InvalidInputError, InvalidTypeError
+from .exceptions import DerrtError, EmptyIndexError, InvalidInputError, InvalidTypeError, NotFittedError
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
 from .steering import ModelSteer, Steer
@@ -37,10 +37,12 @@ __all__ = [
     "Checkpoint",
     "agents",
     "DerrtError",
+    "EmptyIndexError",
     "Episode",
     "InvalidInputError",
     "InvalidTypeError",
     "ModelSteer",
+    "NotFittedError",
     "PlanResult",
     "PlannerConfig",
     "Scenario",

@@ -60,3 +60,11 @@ def probability(name: str, value: object) -> float:
     if v > 1.0:
         raise InvalidInputError(f"{name} must be in [0, 1], got {value!r}")
     return v
+
+
+def flag(name: str, value: object) -> bool:
+    """Return ``value`` if it is True or False: anything else (1, "yes", None) is a type error,
+    so a flag never means what truthiness would guess."""
+    if not isinstance(value, bool):
+        raise InvalidTypeError(f"{name} must be True or False, got {value!r}")
+    return value

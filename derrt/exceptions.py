@@ -6,13 +6,16 @@ Exceptions are for input the library cannot make sense of::
     DerrtError                 base class of everything derrt raises on purpose
     ├── InvalidInputError      a value is out of range or malformed (also a ValueError)
     ├── InvalidTypeError       an argument has the wrong type (also a TypeError)
-    └── NotFittedError         a model was used before ``fit`` or ``load`` (also a ValueError)
+    ├── NotFittedError         a model was used before ``fit`` or ``load`` (also a ValueError)
+    └── EmptyIndexError        a nearest-neighbour query on an index with no points (also an IndexError)
 
 Catch ``DerrtError`` to handle all of them, or the builtin ``ValueError`` /
-``TypeError`` if you do not want to import derrt's names.
+``TypeError`` / ``IndexError`` if you do not want to import derrt's names.
 """
 
 from __future__ import annotations
+
+__all__ = ["DerrtError", "EmptyIndexError", "InvalidInputError", "InvalidTypeError", "NotFittedError"]
 
 
 class DerrtError(Exception):
@@ -29,3 +32,8 @@ class InvalidTypeError(DerrtError, TypeError):
 
 class NotFittedError(DerrtError, ValueError):
     """A model was used before ``fit`` (or ``load``)."""
+
+
+class EmptyIndexError(DerrtError, IndexError):
+    """A nearest-neighbour index was asked for the nearest point before it held any
+    (an ``IndexError`` too, as asking an empty sequence for an item is)."""

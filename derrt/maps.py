@@ -1,10 +1,11 @@
 """Map files a user brings: MovingAI grid maps, ROS ``map_server`` maps and images.
 
-Every reader returns an occupancy grid with the file's **top row first** (as the
-file stores it), ``True`` = blocked; :func:`load_world` flips it so that the
-image's top row becomes the map's top (largest y) and builds a
-:class:`derrt.World` with :meth:`~derrt.World.from_occupancy`. One cell is one
-world unit unless the file (a ROS ``.yaml``) or the caller says otherwise.
+This module reads files into arrays and numbers; :meth:`derrt.World.load` makes the
+world of them (so maps know nothing of worlds). Every reader returns an occupancy
+grid with the file's **top row first** (as the file stores it), ``True`` = blocked;
+:func:`read_map` flips it so that the image's top row becomes the map's top (largest
+y), ready for :meth:`derrt.World.from_occupancy`. One cell is one world unit unless
+the file (a ROS ``.yaml``) or the caller says otherwise.
 
 Cells a map marks as unknown (a ROS map's grey between its two thresholds) are
 blocked: a planner may only promise a collision-free path through space the map
@@ -21,15 +22,17 @@ says is free.
   occupied_thresh`` is occupied, ``p < free_thresh`` free, anything else unknown.
 - Images ``.png`` ``.pgm`` ``.ppm``: dark is occupied (``p > 0.5`` with the same
   ``p``); resolution and origin come from the caller.
-- JSON worlds (``.json``): :meth:`derrt.World.from_dict` of the file.
+- JSON worlds (``.json``): the description :meth:`derrt.World.from_dict` reads.
 
 Images are decoded by Pillow and YAML read by PyYAML, not by hand.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -42,23 +45,34 @@ MOVINGAI_FREE = frozenset(".GS")
 MOVINGAI_BLOCKED = frozenset("@OTW")
 #: File suffixes read as images.
 IMAGE_SUFFIXES = (".png", ".pgm", ".ppm")
-#: Suffixes :func:`load_world` knows.
+#: Suffixes :func:`read_map` knows.
 SUFFIXES = (".map", ".yaml", ".yml", *IMAGE_SUFFIXES, ".json")
 #: ROS map_server's defaults for the optional YAML keys.
 ROS_DEFAULTS = {"occupied_thresh": 0.65, "free_thresh": 0.196, "negate": 0, "mode": "trinary"}
 
 
-def load_world(path: str | Path, *, resolution: float | None = None,
-               origin: Sequence[float] | None = None):
-    """The :class:`derrt.World` a map file describes (see the module docstring).
+@dataclass(frozen=True)
+class GridMap:
+    """A grid map file's contents in world terms: ``blocked`` with row 0 at the lowest y
+    (True = occupied or unknown), ``resolution`` world units per cell and ``origin``, the
+    world coordinates of the lower-left corner (the arguments of
+    :meth:`derrt.World.from_occupancy`)."""
+
+    blocked: np.ndarray
+    resolution: float
+    origin: tuple[float, float]
+
+
+def read_map(path: str | Path, *, resolution: float | None = None,
+             origin: Sequence[float] | None = None) -> GridMap | dict:
+    """What a map file describes (see the module docstring): a :class:`GridMap` for a
+    grid map or image, the world description (a dict) for a JSON world.
 
     ``resolution`` (world units per cell) and ``origin`` (the world coordinates of
     the map's lower-left corner) override what a ROS YAML says; for other grid
     files they default to 1 and ``(0, 0)``. A JSON world carries its own
     coordinates, so giving either for one is an error.
     """
-    from .world import World, load_world_file
-
     if not isinstance(path, (str, Path)):
         raise InvalidTypeError(f"path must be a str or a pathlib.Path, got {type(path).__name__}")
     path = Path(path)
@@ -72,7 +86,7 @@ def load_world(path: str | Path, *, resolution: float | None = None,
         if resolution is not None or origin is not None:
             raise InvalidInputError("a JSON world file carries its own coordinates: "
                                     "resolution and origin apply to grid maps and images only")
-        return World.from_dict(load_world_file(path))
+        return read_world_file(path)
     file_resolution, file_origin = 1.0, (0.0, 0.0)
     if suffix == ".map":
         grid = read_movingai(path)
@@ -87,7 +101,15 @@ def load_world(path: str | Path, *, resolution: float | None = None,
     if grid.all():
         raise InvalidInputError(f"map {str(path)!r} has no free cell ({grid.shape[1]} x {grid.shape[0]} cells, "
                                 "all blocked or unknown)")
-    return World.from_occupancy(grid[::-1], resolution=file_resolution, origin=file_origin)
+    return GridMap(grid[::-1], file_resolution, file_origin)
+
+
+def read_world_file(path: str | Path) -> dict:
+    """Read a JSON world file: ``{"bounds", "obstacles" (GeoJSON), "start", "goal", ...}``."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidInputError(f"cannot read world file {str(path)!r}: {exc}") from exc
 
 
 def read_movingai(path: str | Path) -> np.ndarray:

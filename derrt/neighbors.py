@@ -27,6 +27,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
+from .exceptions import EmptyIndexError
+
 #: k-nearest asks for a radius this much above the last k-th neighbour distance ...
 HINT_MARGIN = 1.3
 #: ... and widens it by this factor when that held fewer than k points.
@@ -100,7 +102,7 @@ class IncrementalKDTree:
             if d * d < best_d2:
                 best_i, best_d2 = b.start + int(j), float(d * d)
         if best_i < 0:
-            raise IndexError("nearest() on an empty index")
+            raise EmptyIndexError("nearest() on an empty index: add a point first")
         return best_i, float(np.sqrt(best_d2))
 
     def within(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
@@ -265,6 +267,8 @@ class BruteForceIndex:
         return np.linalg.norm(np.asarray(self._pts) - x, axis=1)
 
     def nearest(self, x: np.ndarray) -> tuple[int, float]:
+        if not self._pts:
+            raise EmptyIndexError("nearest() on an empty index: add a point first")
         d = self._dist(x)
         i = int(np.argmin(d))
         return i, float(d[i])

@@ -17,13 +17,21 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
 from .problem import Problem
 
 
+@runtime_checkable
 class Observer(Protocol):
+    """What every observer has (models check for it with ``isinstance``)."""
+
     name: str
     feature_names: tuple[str, ...]
+    #: Whether every feature after the first two (the step) is a function of the step's
+    #: end point alone. Then a chain model (:class:`derrt.seam.ChainStepping`) computes
+    #: that part once per tree node and reuses it for every step ending there.
+    point_features: bool
 
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
                 step_size: float) -> np.ndarray:
@@ -32,11 +40,29 @@ class Observer(Protocol):
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         """The first two features only: (m, 2)."""
 
+    def config(self) -> dict:
+        """JSON-ready constructor arguments (saved with a model)."""
+
+
+@runtime_checkable
+class ProposalObserver(Observer, Protocol):
+    """An observer that maps steps back to points, which the proposal mode of
+    :class:`derrt.steering.ModelSteer` needs to turn a model's draw of the next step
+    (:class:`derrt.seam.ProposalModel`) into a point: ``unstep(steps(x, p)) == p``
+    (to rounding)."""
+
     def unstep(self, problem: Problem, x_from: np.ndarray, steps: np.ndarray, step_size: float) -> np.ndarray:
         """The inverse of :meth:`steps` from one point ``x_from``: steps (m, 2) -> points (m, 2)."""
 
-    def config(self) -> dict:
-        """JSON-ready constructor arguments (saved with a model)."""
+
+@runtime_checkable
+class RasterObserver(Observer, Protocol):
+    """An observer that watches the world's occupancy raster at a fixed cell size,
+    ``resolution`` world units per cell (:class:`LocalPatch`). A model trained on it
+    has learnt steps and patches in those cells: on a grid world drawn at another cell
+    size the same numbers mean another distance, so the planner refuses the pair."""
+
+    resolution: float
 
 
 @runtime_checkable
@@ -123,9 +149,7 @@ class Landmarks(_StepThenPoint):
     OFFSET_FEATURES = ("to_entrance_along", "to_entrance_toward_axis", "to_exit_along", "to_exit_toward_axis")
 
     def __init__(self, offsets: bool = False) -> None:
-        if not isinstance(offsets, bool):
-            raise InvalidInputError(f"offsets must be True or False, got {offsets!r}")
-        self.offsets = offsets
+        self.offsets = _validate.flag("offsets", offsets)
         self.feature_names = ("step_along", "step_toward_axis", "entrance_distance", "inside", "along",
                               "off_axis") + (self.OFFSET_FEATURES if offsets else ())
         self._problem: Problem | None = None   # the last problem seen, and what it implies
@@ -233,8 +257,6 @@ class LocalPatch:
     point_features = True
 
     def __init__(self, size: int = 21, resolution: float = 1.0, coarse: int = 0, goal: bool = False) -> None:
-        from . import _validate
-
         self.size = _validate.integer("size", size, minimum=1)
         if self.size % 2 == 0 or self.size < 11:
             raise InvalidInputError(f"size must be odd (the patch has a centre cell) and at least 11 "
@@ -244,9 +266,7 @@ class LocalPatch:
         if self.coarse == 1:
             raise InvalidInputError("coarse must be 0 (no coarse patch) or at least 2 (cells that many "
                                     "times larger), got 1")
-        if not isinstance(goal, bool):
-            raise InvalidInputError(f"goal must be True or False, got {goal!r}")
-        self.goal = goal
+        self.goal = _validate.flag("goal", goal)
         cells = [(prefix, r, c) for prefix in ("cell", "coarse")[:self.channels]
                  for r in range(self.size) for c in range(self.size)]
         self.feature_names = ("step_x", "step_y") + tuple(f"{p}_{r}_{c}" for p, r, c in cells) + \
@@ -381,8 +401,6 @@ class Agents(_StepThenPoint):
                       "agent_distance")
 
     def __init__(self, reach: float = 4.0) -> None:
-        from . import _validate
-
         self.reach = _validate.real("reach", reach, minimum=0.0, strict=True)
         self.feature_names = self.SELF_FEATURES + self.AGENT_FEATURES
         self.pair_feature_names = self.SELF_FEATURES + self.AGENT_FEATURES + ("agent_present",)
@@ -462,6 +480,17 @@ def _points(points) -> np.ndarray:
     if isinstance(points, np.ndarray) and points.ndim == 2 and points.dtype == np.float64:
         return points
     return np.atleast_2d(np.asarray(points, dtype=float))
+
+
+def check_observer(observer: object) -> Observer:
+    """``observer`` if it has what every :class:`Observer` has, else the type error naming what it lacks."""
+    if not isinstance(observer, Observer):
+        members = set(Observer.__annotations__) | {n for n, v in vars(Observer).items()
+                                                   if callable(v) and not n.startswith("_")}
+        missing = sorted(m for m in members if not hasattr(observer, m))
+        raise InvalidTypeError(f"observer must be a derrt observer (see derrt.observers), got {observer!r}, "
+                               f"which lacks {', '.join(missing)}")
+    return observer
 
 
 def refuse_agents(observer: Observer, kind: str, instead: str) -> None:

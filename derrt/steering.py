@@ -3,7 +3,9 @@
 This is the one seam DeRRT* changes. The planner asks a steering object for the
 new point (``propose``) and tells it when nodes appear or their parent changes,
 so a steering that keeps per-node state (a sequence model's state) can cache it
-on the tree. :class:`Steer` is the classic RRT* steer and keeps no state.
+on the tree. :class:`Steer` is the classic RRT* steer and keeps no state;
+:class:`ModelSteer` is DeRRT*'s, and asks of its model only what :mod:`derrt.seam`
+declares (testing each optional capability with ``isinstance``).
 """
 
 from __future__ import annotations
@@ -14,23 +16,27 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
+from .observers import Observer, ProposalObserver, RasterObserver, RowObserver
+from .seam import (
+    STEER_MODES,
+    CandidateObserving,
+    CarriesSteering,
+    ChainStepping,
+    ProposalModel,
+    RowScoring,
+    SteeringSettings,
+    check_mode,
+    default_steering,
+    is_sequence_model,
+)
 
 if TYPE_CHECKING:
+    from .problem import Problem
     from .tree import SearchTree
 
-#: How ModelSteer picks the new point: the paper's k scored candidates, or one draw
-#: from the model's own proposal distribution restricted to the steering ball.
-STEER_MODES = ("candidates", "proposal")
-
-
-def check_mode(mode: object) -> str:
-    """``mode`` if it is one of STEER_MODES, else the typed error naming it."""
-    if not isinstance(mode, str):
-        raise InvalidTypeError(f"mode must be a string, one of {STEER_MODES!r}, got {mode!r}")
-    if mode not in STEER_MODES:
-        raise InvalidInputError(f"mode must be one of {STEER_MODES!r}, got {mode!r}")
-    return mode
+__all__ = ["STEER_MODES", "ModelSteer", "Steer", "check_mode", "steer_point", "steer_points"]
 
 
 class Steer:
@@ -126,7 +132,8 @@ class ModelSteer(Steer):
     the weight mean the same whatever the model's density scale. ``argmax=True``
     takes the most likely candidate instead of sampling (the paper samples).
 
-    ``mode="proposal"`` (models with a ``proposal``, the GRUs) draws the point
+    ``mode="proposal"`` (a :class:`~derrt.seam.ProposalModel` whose observer is a
+    :class:`~derrt.observers.ProposalObserver`, the GRUs) draws the point
     directly from the limit of that scheme as ``k`` grows: with probability ``w`` from
     ``N(mu, sigma * step_size)``, else from the model's Gaussian (mixture) over the next
     step, each restricted to the steering ball and the bounds by rejection (16 tries;
@@ -136,6 +143,10 @@ class ModelSteer(Steer):
     ``k``, ``classic_weight``, ``step_size`` and ``mode`` left as ``None`` come from the
     model's carried settings (``model.steering_``, chosen on val by its recipe); an
     explicit value always wins.
+
+    A problem that is not 2-D, or a grid world drawn at another cell size than the
+    raster the model's observer watches (:class:`~derrt.observers.RasterObserver`), is
+    refused when the steer is bound to it, before planning.
 
     Every tree node caches the model state reached there, brought up to date
     lazily: a new node takes the chosen candidate's next state when its parent is
@@ -152,7 +163,7 @@ class ModelSteer(Steer):
     (``Stats.setup_time_s``).
 
     **Batched across expansions** (``batch=True``, the default, for the candidates
-    mode of models that score rows, :class:`derrt.models.base.RowScoring`): for each
+    mode of models that score rows, :class:`derrt.seam.RowScoring`): for each
     chunk of samples the planner passes the nearest nodes in the tree as it stood
     (:meth:`propose_chunk`); their stale states are brought up to date a tree level
     at a time, all candidates of all expansions are observed and scored in one model
@@ -179,13 +190,14 @@ class ModelSteer(Steer):
     def __init__(self, model, k: int | None = None, classic_weight: float | None = None,
                  classic_sigma: float = 0.25, argmax: bool = False, *, step_size: float | None = None,
                  mode: str | None = None, batch: bool = True) -> None:
-        from . import _validate
-        from .models.base import SteeringSettings, default_steering, is_sequence_model
-
         if not is_sequence_model(model):
             raise InvalidTypeError(
-                f"model must be a derrt sequence model (see derrt.models), got {type(model).__name__}: {model!r}")
-        carried = getattr(model, "steering_", None)
+                f"model must be a derrt sequence model (see derrt.seam.SequenceModel), got "
+                f"{type(model).__name__}: {model!r}")
+        if not isinstance(model.observer, Observer):
+            raise InvalidTypeError(f"model.observer must be a derrt observer (see derrt.observers.Observer), "
+                                   f"got {model.observer!r}")
+        carried = model.steering_ if isinstance(model, CarriesSteering) else None
         if carried is None:   # a model that carries none: the defaults
             carried = default_steering(model)
         elif not isinstance(carried, SteeringSettings):
@@ -194,25 +206,19 @@ class ModelSteer(Steer):
         self.settings = carried.override(k=k, classic_weight=classic_weight, step_size=step_size, mode=mode)
         self.k, self.classic_weight = self.settings.k, self.settings.classic_weight
         self.mode = self.settings.mode
-        if self.mode == "proposal" and not (callable(getattr(model, "proposal", None))
-                                            and callable(getattr(model.observer, "unstep", None))):
-            raise InvalidInputError(f"mode='proposal' needs a model with its own proposal distribution and an "
-                                    f"observer with unstep() (a GRU); {type(model).__name__} has none: use "
-                                    "mode='candidates'")
+        if self.mode == "proposal":
+            _check_proposal(model)
         self.classic_sigma = _validate.real("classic_sigma", classic_sigma, minimum=0.0, strict=True)
-        if not isinstance(argmax, bool):
-            raise InvalidTypeError(f"argmax must be True or False, got {argmax!r}")
+        self.argmax = _validate.flag("argmax", argmax)
         if argmax and self.mode == "proposal":
             raise InvalidInputError("argmax=True picks among candidates: it needs mode='candidates'")
-        self.argmax = argmax
-        if not isinstance(batch, bool):
-            raise InvalidTypeError(f"batch must be True or False, got {batch!r}")
-        self.batch = batch
+        self.batch = _validate.flag("batch", batch)
 
     def preferred_step_size(self) -> float | None:
         return self.settings.step_size
 
     def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator, problem=None) -> None:
+        _check_problem(self.model, problem)
         super().bind(tree, step_size, rng, problem)
         self.rng = rng
         self.problem = problem
@@ -233,34 +239,29 @@ class ModelSteer(Steer):
         self._low_list, self._high_list = self._low.tolist(), self._high.tolist()
         self._classic_scale = 1.0 / (2.0 * (self.classic_sigma * step_size) ** 2)
         # a model may need less of the candidates than the observer's full observation
-        self._observe = getattr(self.model, "observe_candidates", None) or self.model.observer.observe
+        self._observe = self.model.observe_candidates if isinstance(self.model, CandidateObserving) \
+            else self.model.observer.observe
         self._drawn = self.DRAW_CHUNK   # draws used of the current chunk
         self._next_states = None        # the last scoring's next states (None: not scored)
         # models that split a step's observation into the step and what its end point
-        # gives (advance_chain/point_codes; exact only for an observer whose features
-        # after the step depend on the end point alone) have the latter cached per node
-        self._chains = callable(getattr(self.model, "advance_chain", None)) \
-            and callable(getattr(self.model, "point_codes", None)) \
-            and getattr(self.model.observer, "point_features", False) is True
+        # gives (exact only for an observer whose features after the step depend on the
+        # end point alone) have the latter cached per node
+        self._chains = isinstance(self.model, ChainStepping) and self.model.observer.point_features is True
         if self._chains:
             root_code = self.model.point_codes(problem, problem.start[None], step_size)
             self.codes = np.empty((len(tree.costs), root_code.shape[1]))
             self.codes[0] = root_code[0]
             # cheap codes are computed for all new nodes at once, costly ones node by node
-            self._batch_codes = bool(getattr(self.model, "cheap_point_codes", True))
+            self._batch_codes = bool(self.model.cheap_point_codes)
             self._coded = 1   # batched: nodes 0 .. _coded - 1 have their point codes
             self.has_code = np.zeros(len(tree.costs), dtype=bool)   # node by node
             self.has_code[0] = True
-        from .models.base import RowScoring
-        from .observers import RowObserver
-
         # the batched steer: candidates mode, sampled choices, a model and observer that do rows
         self._rows = self.batch and self.mode == "candidates" and not self.argmax \
             and isinstance(self.model, RowScoring) and isinstance(self.model.observer, RowObserver)
         # stale states brought up to date a level at a time: a chain model that steps rows, or a
         # model whose rows' scores give next states (then states[i] = its one candidate's)
-        self._advance_rows = callable(getattr(self.model, "advance_rows", None)) if self._chains \
-            else self._rows
+        self._advance_rows = self._chains or self._rows
         self.dirty = np.zeros(len(tree.costs), dtype=bool)   # state changed since the chunk began
         self._chunk: tuple | None = None
 
@@ -555,6 +556,38 @@ class ModelSteer(Steer):
         self.fresh[order] = True
         self.recomputed += len(chain)
         return self.states[chain[0]]
+
+
+def _check_proposal(model: object) -> None:
+    """Refuse ``mode="proposal"`` for a model or observer without what it draws with, naming it."""
+    missing = []
+    if not isinstance(model, ProposalModel):
+        missing.append(f"{type(model).__name__} has no proposal(state) (derrt.seam.ProposalModel)")
+    if not isinstance(model.observer, ProposalObserver):
+        missing.append(f"its observer {type(model.observer).__name__} has no unstep() "
+                       "(derrt.observers.ProposalObserver)")
+    if missing:
+        raise InvalidInputError(f"mode='proposal' draws the next step from the model's own distribution and "
+                                f"maps it back to a point, but {' and '.join(missing)}: use mode='candidates'")
+
+
+def _check_problem(model: object, problem: Problem) -> None:
+    """Refuse, before planning, a problem the model cannot steer in: one not in the plane
+    (the candidates, the steering ball and every observer are 2-D), or a grid world drawn
+    at another cell size than the raster the model watches (its steps would be learnt in
+    other units)."""
+    name = type(model).__name__
+    if problem.dim != 2:
+        raise InvalidInputError(f"{name} steers in the plane (2-D candidates and observations), but this "
+                                f"problem has dimension {problem.dim}: plan it without a model")
+    observer, world = model.observer, problem.world
+    if isinstance(observer, RasterObserver) and world.cell_size is not None \
+            and not math.isclose(world.cell_size, observer.resolution, rel_tol=1e-9):
+        res = observer.resolution
+        raise InvalidInputError(
+            f"{name}'s {observer.name} observer watches the map at {res:g} unit{'' if res == 1 else 's'} per "
+            f"cell, this map has {world.cell_size:g} units per cell: load it with resolution={res:g} and "
+            f"origin=(0, 0) (CLI: --resolution {res:g} --origin 0 0) to plan in cells")
 
 
 def _draw(cumulative: np.ndarray, u: float) -> int:

@@ -8,7 +8,6 @@ crosses its boundary an odd number of times).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from shapely.geometry.base import BaseGeometry
 
 from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
+from .maps import GridMap, read_map, read_world_file
 
 
 class World:
@@ -140,10 +140,12 @@ class World:
         (with its image), a ``.png``/``.pgm``/``.ppm`` image (dark = occupied) or our
         JSON world; the format is told by the suffix. An image's top row is the map's
         top (largest y), one cell one unit unless the file or ``resolution`` says
-        otherwise, and ``origin`` is the lower-left corner (:mod:`derrt.maps`)."""
-        from .maps import load_world
-
-        return load_world(path, resolution=resolution, origin=origin)
+        otherwise, and ``origin`` is the lower-left corner (:mod:`derrt.maps` reads the
+        files, :func:`derrt.maps.read_map` says what ``resolution`` and ``origin`` do)."""
+        found = read_map(path, resolution=resolution, origin=origin)
+        if isinstance(found, GridMap):
+            return cls.from_occupancy(found.blocked, resolution=found.resolution, origin=found.origin)
+        return cls.from_dict(found)
 
     def to_dict(self) -> dict:
         return {"bounds": self.bounds.tolist(),
@@ -184,12 +186,8 @@ def occupied_rectangles(grid: np.ndarray) -> list[tuple[int, int, int, int]]:
     return sorted(out)
 
 
-def load_world_file(path: str | Path) -> dict:
-    """Read a JSON world file: ``{"bounds", "obstacles" (GeoJSON), "start", "goal", ...}``."""
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InvalidInputError(f"cannot read world file {str(path)!r}: {exc}") from exc
+#: Read a JSON world file (also a problem file: start, goal, ...); the reader is :mod:`derrt.maps`'s.
+load_world_file = read_world_file
 
 
 def _check_bounds(bounds: object) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Every bad input of DESIGN §3 raises a precise, typed error; collisions are statuses."""
+"""Every bad input raises a precise error inside derrt's DerrtError tree; collisions are statuses."""
 
 import numpy as np
 import pytest
@@ -102,3 +102,36 @@ def test_more_bad_inputs(make, exc, match):
 def test_huge_goal_radius_is_just_a_large_goal():
     r = derrt.plan(problem(goal_radius=1e300), max_samples=5, seed=0)
     assert r.solved and r.cost == 0.0
+
+
+def _flags():
+    """Every boolean flag of the public constructors, given something that is not a bool."""
+    from derrt.models import GRUSteering, HMMSteering
+    from derrt.observers import Landmarks, LocalPatch
+
+    return [
+        (lambda: Landmarks(offsets=1), "offsets"),
+        (lambda: LocalPatch(21, goal="yes"), "goal"),
+        (lambda: derrt.ModelSteer(HMMSteering(), argmax=1), "argmax"),
+        (lambda: derrt.ModelSteer(HMMSteering(), batch=None), "batch"),
+        (lambda: GRUSteering(augment="yes"), "augment"),
+        (lambda: GRUSteering(progress=0), "progress"),
+        (lambda: derrt.plan(problem(), informed=1, max_samples=5), "informed"),
+    ]
+
+
+@pytest.mark.parametrize("i", range(7))
+def test_a_flag_that_is_not_a_bool_is_a_type_error(i):
+    make, name = _flags()[i]
+    with pytest.raises(InvalidTypeError, match=f"{name} must be True or False"):
+        make()
+
+
+def test_every_error_class_is_exported_and_in_the_tree():
+    import derrt.exceptions
+
+    for name in ("DerrtError", "InvalidInputError", "InvalidTypeError", "NotFittedError", "EmptyIndexError"):
+        cls = getattr(derrt, name)
+        assert cls is getattr(derrt.exceptions, name) and issubclass(cls, DerrtError)
+        assert name in derrt.__all__ and name in derrt.exceptions.__all__
+    assert issubclass(derrt.NotFittedError, ValueError) and issubclass(derrt.EmptyIndexError, IndexError)

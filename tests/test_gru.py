@@ -205,6 +205,14 @@ def test_bad_gru_files_are_clear_errors(gru, tmp_path):
         load(write(arrays, np.array(json.dumps(h))))
 
 
+def test_a_cnn_step_on_many_observations_is_a_derrt_error():
+    from derrt.models.gru import NumpyStep, StepNet
+
+    step = NumpyStep(StepNet(2 + 11 * 11, hidden=4, layers=1, embed=4, patch=11))
+    with pytest.raises(derrt.InvalidInputError, match="one observation at a time"):
+        step(np.zeros(4 + 4), np.zeros((2, 2 + 11 * 11)))
+
+
 def test_unfitted_gru_says_so():
     with pytest.raises(derrt.models.base.NotFittedError, match="not fitted"):
         GRUSteering().initial_state(narrow_passage("test", 0).problem)
@@ -257,7 +265,7 @@ def test_landmark_offsets_point_at_the_entrance_and_exit_in_steering_ranges():
     assert f[2, 6] < 0 and f[2, 8] > 0                                   # mid-channel: behind and ahead
     plain = Landmarks().observe(p, near, np.array([near, far, (entrance + exit_) / 2]), 6.0)
     np.testing.assert_allclose(f[:, :6], plain)                          # the other features are unchanged
-    with pytest.raises(derrt.InvalidInputError, match="offsets must be True or False"):
+    with pytest.raises(derrt.InvalidTypeError, match="offsets must be True or False"):
         Landmarks(offsets=1)
 
 
@@ -385,7 +393,7 @@ def test_the_coarse_patch_and_the_goal_features():
     assert LocalPatch(21).config() == {"size": 21, "resolution": 1.0}       # older model files load unchanged
     with pytest.raises(derrt.InvalidInputError, match="coarse must be 0 .* or at least 2"):
         LocalPatch(21, coarse=1)
-    with pytest.raises(derrt.InvalidInputError, match="goal must be True or False"):
+    with pytest.raises(derrt.InvalidTypeError, match="goal must be True or False"):
         LocalPatch(21, goal="yes")
 
 

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import derrt
 from derrt.neighbors import BruteForceIndex, IncrementalKDTree
 
 
@@ -65,6 +66,10 @@ def test_empty_index():
     index = IncrementalKDTree(3)
     with pytest.raises(IndexError):
         index.nearest(np.zeros(3))
+    for empty in (IncrementalKDTree(3), BruteForceIndex(3)):   # inside derrt's error tree, and an IndexError
+        with pytest.raises(derrt.EmptyIndexError, match="empty index") as info:
+            empty.nearest(np.zeros(3))
+        assert isinstance(info.value, derrt.DerrtError) and isinstance(info.value, IndexError)
     idx, dist = index.k_nearest(np.zeros(3), 5, 1.0)
     assert idx.size == 0 and dist.size == 0
 

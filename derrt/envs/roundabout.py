@@ -75,11 +75,6 @@ class Roundabout:
             raise InvalidInputError(f"t must be <= the time limit {self.time_limit}, got {t}")
         return t
 
-    def velocities(self, t: int) -> np.ndarray:
-        """(n_agents, 2): each agent's displacement over the step from t to t + 1."""
-        t = min(t, self.time_limit - 1)
-        return self.tracks[t + 1] - self.tracks[t]
-
     def observed_agents(self, t: int) -> np.ndarray:
         """(n_agents, 4): what the robot sees at time t -- each agent's position and its
         last displacement (the step from t - 1 to t; at t = 0 from ``before``, where it

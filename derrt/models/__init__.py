@@ -1,4 +1,4 @@
-"""Sequence models that score DeRRT*'s candidate steps (DESIGN §4).
+"""Sequence models that score DeRRT*'s candidate steps (the seam they fill: :mod:`derrt.seam`).
 
 - :class:`HMMSteering` -- a Gaussian hidden Markov model (Baum-Welch, forward algorithm).
 - :class:`GRUSteering` -- a recurrent net with a Gaussian proposal head (PyTorch; imported

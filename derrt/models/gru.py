@@ -39,8 +39,8 @@ import torch
 from torch import nn
 
 from .. import _validate
-from ..exceptions import DerrtError, InvalidInputError, InvalidTypeError
-from ..observers import LocalPatch, Observer, refuse_agents
+from ..exceptions import DerrtError, InvalidInputError
+from ..observers import LocalPatch, Observer, check_observer, refuse_agents
 from .base import NotFittedError, default_steering
 
 #: Bounds of the log standard deviations (in steering ranges): keeps the density finite.
@@ -153,13 +153,10 @@ class GRUSteering:
         if not 0.0 <= _validate.real("val_fraction", val_fraction, minimum=0.0) < 1.0:
             raise InvalidInputError(f"val_fraction must be in [0, 1), got {val_fraction}")
         _validate.integer("seed", seed, minimum=0)
-        for name, v in (("augment", augment), ("progress", progress)):
-            if not isinstance(v, bool):
-                raise InvalidTypeError(f"{name} must be True or False, got {v!r}")
+        _validate.flag("augment", augment)
+        _validate.flag("progress", progress)
         observer = observer if observer is not None else Landmarks()
-        if not all(hasattr(observer, a) for a in ("observe", "steps", "feature_names", "name", "config")):
-            raise InvalidTypeError(f"observer must be a derrt observer (see derrt.observers), got {observer!r}")
-        refuse_agents(observer, self.kind, "AgentsGRUSteering")
+        refuse_agents(check_observer(observer), self.kind, "AgentsGRUSteering")
         self.observer = observer
         self.hidden, self.layers, self.embed = hidden, layers, embed
         self.epochs, self.batch_size, self.lr = epochs, batch_size, lr
@@ -342,11 +339,6 @@ class GRUSteering:
         self.step_size_ = float(traces.step_size)
         self.steering_ = default_steering(self)
         return self
-
-    def log_likelihood(self, traces) -> float:
-        """Mean log-density per demonstrated step of ``traces`` (higher is better)."""
-        with torch.no_grad():
-            return -float(_nll(self._net(), *_pad(self.sequences(traces))))
 
     # -- files -----------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
@@ -537,7 +529,8 @@ class NumpyStep:
         """One step; without a patch, rows of ``state`` and ``obs`` are stepped at once."""
         if self.patch:
             if obs.ndim != 1:
-                raise ValueError("a CNN-GRU steps one observation at a time")
+                raise InvalidInputError(f"a CNN-GRU steps one observation at a time: obs must have shape (F,), "
+                                        f"got {obs.shape}")
             n = 2 + self.cells
             obs = np.concatenate([obs[:2], self.patch_code(obs[2:n]), obs[n:]])
         x = np.tanh(obs @ self.embed[0] + self.embed[1])

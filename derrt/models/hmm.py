@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate
-from ..exceptions import DerrtError, InvalidInputError, InvalidTypeError
-from ..observers import Landmarks, Observer, refuse_agents
+from ..exceptions import DerrtError, InvalidInputError
+from ..observers import Landmarks, Observer, check_observer, refuse_agents
 from . import hmm_math
 from .base import NotFittedError, default_steering
 
@@ -45,9 +45,7 @@ class HMMSteering:
                  tol: float = 1e-3, variance_floor: float = 1e-3, n_init: int = 1, seed: int = 0) -> None:
         self.n_states = _validate.integer("n_states", n_states, minimum=1)
         observer = observer if observer is not None else Landmarks()
-        if not all(hasattr(observer, a) for a in ("observe", "steps", "feature_names", "name", "config")):
-            raise InvalidTypeError(f"observer must be a derrt observer (see derrt.observers), got {observer!r}")
-        refuse_agents(observer, self.kind, "AgentsHMMSteering")
+        refuse_agents(check_observer(observer), self.kind, "AgentsHMMSteering")
         self.observer = observer
         self.n_iter = _validate.integer("n_iter", n_iter, minimum=1)
         self.tol = _validate.real("tol", tol, minimum=0.0)
