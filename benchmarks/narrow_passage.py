@@ -198,7 +198,7 @@ def states_sweep(runs: int, n_jobs: int, traces_path: Path | None) -> str:
              f"{1e3 * SWEEP_SECONDS:.0f} ms | µs/iteration |", "|---:|---:|---:|---:|---:|---:|"]
     with tempfile.TemporaryDirectory() as tmp:
         for n in HMM_STATES:
-            model = HMMSteering(n, n_init=HMM_STARTS, seed=0).fit(traces)
+            model = HMMSteering(n_states=n, n_init=HMM_STARTS, seed=0).fit(traces)
             path = str(Path(tmp) / f"hmm_{n}.npz")
             model.save(path)
             rows = run_all(["DeRRT*/HMM"], runs, 1500, "val", n_jobs, {"k": 80, "classic_weight": 0.2}, path)

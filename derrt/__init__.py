@@ -12,6 +12,7 @@ Quick start::
 """
 
 from . import collision, envs
+from ._version import __version__
 from .agents import Episode, simulate
 from .envs import Scenario
 from .exceptions import DerrtError, EmptyIndexError, InvalidInputError, InvalidTypeError, NotFittedError
@@ -21,8 +22,6 @@ from .steering import ModelSteer, Steer
 from .traces import TraceSet, collect_traces
 from .tree import TreeSnapshot
 from .world import World
-
-__version__ = "0.1.0"
 
 
 def __getattr__(name: str):

@@ -29,8 +29,9 @@ class Problem:
     narrow passage: its four corners, entrance lower, entrance upper, exit lower,
     exit upper). ``agents`` is an optional (n, 4) array of other agents' positions
     and velocities ``(x, y, vx, vy)`` at planning time (velocity: displacement per
-    time step) for observers that watch them (:class:`derrt.observers.Agents`); the planner itself never reads it --
-    agents are obstacles only where the world draws them.
+    time step) for observers that watch them (:class:`derrt.observers.Agents`); the
+    planner itself never reads it -- agents are obstacles only where the world draws
+    them.
     """
 
     def __init__(self, world: World, start, goal, goal_radius: float = 1.0,

@@ -2,6 +2,7 @@
 (never numpy's advice to unpickle it), and what a model file records of its origin."""
 
 import io
+import json
 import zipfile
 
 import numpy as np
@@ -9,6 +10,7 @@ import pytest
 
 import derrt
 from derrt.models import load, pretrained
+from derrt.models.base import MODEL_FORMAT
 
 
 def _pickled_archive(path):
@@ -35,10 +37,41 @@ def test_a_file_that_is_not_a_model_is_named_and_explained(tmp_path, make, says)
     assert str(path) in str(error.value) and "allow_pickle" not in str(error.value)
 
 
-def test_a_model_file_records_its_format_and_a_saved_copy_loads_the_same(tmp_path):
+def test_every_shipped_model_names_the_recipe_that_made_it():
+    from derrt.models.training import RECIPES
+
+    for name in pretrained():
+        model = pretrained(name)
+        assert model.recipe_ == name and name in RECIPES
+        assert model.steering_.k == RECIPES[name].steering["k"]
+
+
+def test_a_model_file_records_its_format_recipe_and_version_and_a_saved_copy_loads_the_same(tmp_path):
     model = pretrained("narrow_passage_hmm")
     model.save(tmp_path / "m.npz")
     again = load(tmp_path / "m.npz")
-    assert again.steering_ == model.steering_
+    assert again.steering_ == model.steering_ and again.recipe_ == "narrow_passage_hmm"
     for name, value in vars(model.params_).items():
         np.testing.assert_array_equal(getattr(again.params_, name), value)
+    with np.load(tmp_path / "m.npz") as f:
+        header = json.loads(str(f["derrt_header"]))
+    assert header["format"] == MODEL_FORMAT and header["derrt_version"] == derrt.__version__
+    assert header["recipe"] == "narrow_passage_hmm"
+
+
+def test_a_model_fitted_by_hand_has_no_recipe_and_a_bad_one_is_refused(tmp_path):
+    from derrt.envs import narrow_passage
+    from derrt.models import HMMSteering
+
+    traces = derrt.collect_traces("narrow_passage", 4, samples=1500, n_jobs=1)
+    model = HMMSteering(n_states=2, n_iter=5).fit(traces)
+    model.save(tmp_path / "m.npz")
+    assert load(tmp_path / "m.npz").recipe_ is None
+    assert derrt.plan(narrow_passage("test", 0).problem, model=model, max_samples=20).stats.samples == 20
+    with np.load(tmp_path / "m.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+    header = json.loads(str(arrays.pop("derrt_header")))
+    with open(tmp_path / "bad.npz", "wb") as f:
+        np.savez(f, derrt_header=np.array(json.dumps(header | {"recipe": 7})), **arrays)
+    with pytest.raises(derrt.InvalidInputError, match="the recipe must be a name, got 7"):
+        load(tmp_path / "bad.npz")

@@ -27,8 +27,8 @@ def hmm(traces):
 
 def test_hmm_restarts_keep_the_most_likely_fit(traces):
     """n_init EM starts: the first is the single start's fit, and the kept one is the most likely."""
-    single = HMMSteering(4, seed=3).fit(traces)
-    starts = [HMMSteering(4, n_init=n, seed=3).fit(traces) for n in (1, 5)]
+    single = HMMSteering(n_states=4, seed=3).fit(traces)
+    starts = [HMMSteering(n_states=4, n_init=n, seed=3).fit(traces) for n in (1, 5)]
     np.testing.assert_array_equal(starts[0].params_.means, single.params_.means)
     assert starts[1].monitor_.history[-1] >= single.monitor_.history[-1]
     x, lengths = single.observations(traces)

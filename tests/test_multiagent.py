@@ -29,7 +29,7 @@ def gru(traces) -> AgentsGRUSteering:
 
 @pytest.fixture(scope="module")
 def hmm(traces) -> AgentsHMMSteering:
-    return AgentsHMMSteering(3, n_iter=10, seed=0).fit(traces)
+    return AgentsHMMSteering(n_states=3, n_iter=10, seed=0).fit(traces)
 
 
 def _with_agents(problem: derrt.Problem, agents) -> derrt.Problem:
@@ -144,7 +144,7 @@ def test_per_agent_models_plan_with_any_number_of_agents(which, n, request):
 
 def test_per_agent_hmm_scores_the_mixture_of_one_hmm_per_pair(hmm):
     p = roundabout(3, "test", 5).snapshot(2)
-    single = HMMSteering(3)                                      # the same parameters, one pair at a time
+    single = HMMSteering(n_states=3)                                      # the same parameters, one pair at a time
     single._set_params(hmm.params_)
     cands = _candidates(p, seed=3)
     feats = hmm.observer.observe(p, p.start, cands, 6.0)
@@ -185,7 +185,7 @@ def test_per_agent_models_save_and_load(which, request, tmp_path):
 
 def test_per_agent_models_need_the_agents_observer():
     with pytest.raises(derrt.InvalidTypeError, match="Agents observer"):
-        AgentsHMMSteering(3, derrt.observers.Landmarks())
+        AgentsHMMSteering(derrt.observers.Landmarks(), n_states=3)
     with pytest.raises(derrt.InvalidTypeError, match="Agents observer"):
         AgentsGRUSteering(derrt.observers.LocalPatch(21))
 
@@ -324,7 +324,7 @@ def test_a_time_outside_the_episode_is_refused():
 
 def test_plain_models_refuse_the_agents_observer():
     with pytest.raises(derrt.InvalidTypeError, match="AgentsHMMSteering"):
-        HMMSteering(3, Agents())
+        HMMSteering(Agents(), n_states=3)
     with pytest.raises(derrt.InvalidTypeError, match="AgentsGRUSteering"):
         derrt.models.GRUSteering(Agents())
 

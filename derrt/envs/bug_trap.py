@@ -15,8 +15,9 @@ wall; the goal is uniform in the free space outside the trap, at least 2 units c
 of the trap and the frame. ``bug_trap("default")`` is the untransformed trap with
 the start in the lower pocket at (7.02, -12.0) and the goal at (-36.98, -10.0).
 
-Train, test and val instances come from disjoint seed streams (:mod:`.splits`). The observer of a learned model sees the world as a raster of
-one cell per unit (110x110, :class:`derrt.observers.LocalPatch`).
+Train, test and val instances come from disjoint seed streams (:mod:`.splits`). The
+observer of a learned model sees the world as a raster of one cell per unit (110x110,
+:class:`derrt.observers.LocalPatch`).
 """
 
 from __future__ import annotations

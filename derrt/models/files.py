@@ -1,8 +1,10 @@
 """The model file layout: an ``.npz`` (no pickle) of the model's arrays plus one JSON header.
 
 The header holds ``format`` (:data:`~derrt.models.base.MODEL_FORMAT`), ``kind``, the
-observer (name and config), the feature layout, the model's hyper-parameters and its
-steering settings. Model modules write through :func:`save_model`; reading, which
+observer (name and config), the feature layout, the model's hyper-parameters, its
+steering settings, the training recipe that made it (``recipe``: a name of
+:data:`derrt.models.training.RECIPES`, or null for a model fitted by hand) and the derrt
+version that wrote it. Model modules write through :func:`save_model`; reading, which
 needs every model kind, lives in :mod:`derrt.models.io` -- so imports run one way.
 """
 
@@ -19,8 +21,11 @@ HEADER = "derrt_header"
 
 
 def save_model(path: str | Path, model, arrays: dict, hyper: dict) -> None:
+    from .._version import __version__
+
     header = {"format": MODEL_FORMAT, "kind": model.kind, "observer": model.observer.name,
               "observer_config": model.observer.config(), "features": list(model.feature_names),
-              "hyper": hyper, "steering": model.steering_.to_dict()}
+              "hyper": hyper, "steering": model.steering_.to_dict(),
+              "recipe": model.recipe_, "derrt_version": __version__}
     with open(path, "wb") as f:  # a file object: numpy must not append ".npz" to the name
         np.savez(f, **{HEADER: np.array(json.dumps(header))}, **arrays)

@@ -137,6 +137,8 @@ class GRUSteering:
     """
 
     kind = "gru"
+    #: The training recipe that made this model (``derrt train NAME``), saved in its file; None: fitted by hand.
+    recipe_: str | None = None
 
     def __init__(self, observer: Observer | None = None, *, hidden: int = 32, layers: int = 2,
                  embed: int = 32, epochs: int = 200, batch_size: int = 32, lr: float = 3e-3,

@@ -40,8 +40,10 @@ class HMMSteering:
     """A Gaussian HMM that scores candidate steps (scikit-learn estimator contract)."""
 
     kind = "hmm"
+    #: The training recipe that made this model (``derrt train NAME``), saved in its file; None: fitted by hand.
+    recipe_: str | None = None
 
-    def __init__(self, n_states: int = 3, observer: Observer | None = None, *, n_iter: int = 100,
+    def __init__(self, observer: Observer | None = None, *, n_states: int = 3, n_iter: int = 100,
                  tol: float = 1e-3, variance_floor: float = 1e-3, n_init: int = 1, seed: int = 0) -> None:
         self.n_states = _validate.integer("n_states", n_states, minimum=1)
         observer = observer if observer is not None else Landmarks()
@@ -145,7 +147,7 @@ class HMMSteering:
 
     @classmethod
     def from_saved(cls, observer: Observer, hyper: dict, arrays: dict) -> HMMSteering:
-        model = cls(int(hyper["n_states"]), observer, variance_floor=float(hyper["variance_floor"]))
+        model = cls(observer, n_states=int(hyper["n_states"]), variance_floor=float(hyper["variance_floor"]))
         a = {}
         for name in ("log_pi", "log_a", "means", "variances"):
             v = np.asarray(arrays[name])

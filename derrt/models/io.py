@@ -57,6 +57,10 @@ def load(path: str | Path):
         model = model_class(kind).from_saved(observer, header["hyper"], arrays)
         model.steering_ = SteeringSettings.from_dict(header["steering"]) if "steering" in header \
             else default_steering(model)
+        recipe = header.get("recipe")   # absent in files written before recipes were recorded
+        if recipe is not None and not isinstance(recipe, str):
+            raise InvalidInputError(f"the recipe must be a name, got {recipe!r}")
+        model.recipe_ = recipe
     except KeyError as exc:
         raise InvalidInputError(f"{path}: the model file lacks {exc}") from None
     except (TypeError, ValueError) as exc:

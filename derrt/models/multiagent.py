@@ -161,8 +161,8 @@ class AgentsHMMSteering(HMMSteering):
     kind = "agents_hmm"
     PAIR_FEATURES = ("step_along", "step_across", "goal_distance", "agent_distance")
 
-    def __init__(self, n_states: int = 3, observer: Agents | None = None, **settings) -> None:
-        super().__init__(n_states, _agents_observer(observer), **settings)
+    def __init__(self, observer: Agents | None = None, **settings) -> None:
+        super().__init__(_agents_observer(observer), **settings)
         names = self.observer.pair_feature_names
         self._columns = [names.index(f) for f in self.PAIR_FEATURES]
 

@@ -1,0 +1,3 @@
+"""derrt's version, in a module of its own so any module may read it without importing the package."""
+
+__version__ = "0.1.0"
