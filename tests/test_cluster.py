@@ -40,6 +40,7 @@ def benchmark_module():
         os.environ["PYTHONPATH"] = saved
 
 
+@pytest.mark.slow   # a two-worker LocalCluster and local process pools: ~10 s
 def test_traces_and_a_benchmark_are_the_same_on_a_local_cluster(benchmark_module):
     local_traces = collect_traces("narrow_passage", 3, "train", 400, seed=0, n_jobs=2, progress=False)
     local_rows = benchmark_module.run_all(["RRT*", "DeRRT*/GRU"], 3, 300, "val", 2)

@@ -1,4 +1,4 @@
-"""The roundabout generator and the replanning simulator (issue #5, first part)."""
+"""The roundabout generator and the replanning simulator."""
 
 import dataclasses
 
@@ -124,11 +124,14 @@ def test_simulate_can_bound_each_replanning_by_time():
         derrt.simulate(sc, time_limit_per_step=0.0)
 
 
+@pytest.mark.slow   # whole episodes with the GRU: ~3 s
 def test_every_outcome_reports_its_planning_loop_time():
     from derrt.models import pretrained
 
     outcomes = {}
-    for i in range(6):
+    # of test instances 0-5 (collision, success, success, collision, collision, success) the
+    # shortest episodes that give both outcomes
+    for i in (1, 3, 4):
         ep = derrt.simulate(roundabout(6, "test", i), pretrained("roundabout_gru"), seed=i)
         outcomes.setdefault(ep.outcome, []).append(ep)
     assert {"success", "collision"} <= set(outcomes)

@@ -107,6 +107,7 @@ def test_local_patch_reads_the_raster_around_each_point():
             LocalPatch(bad)
 
 
+@pytest.mark.slow
 def test_a_tiny_cnn_gru_overfits_a_pattern_it_must_remember(cnn_gru):
     """After a +x step the next is +y and vice versa: the head must follow its input."""
     sc = bug_trap("train", 0)
@@ -301,6 +302,7 @@ def test_observer_steps_are_the_first_two_features(seed, x, y):
                                        atol=1e-12)
 
 
+@pytest.mark.slow
 def test_shipped_gru_models_load_and_plan():
     from derrt.models import pretrained
     from derrt.observers import Landmarks

@@ -65,11 +65,12 @@ def test_rotation_takes_the_first_axis_onto_the_foci(direction):
 
 def test_informed_runs_the_same_until_the_first_solution():
     problem = derrt.envs.demo("forest").problem
-    checkpoints = tuple(range(64, 3000, 64))
-    plain = derrt.plan(problem, max_samples=3000, seed=3, checkpoints=checkpoints)
-    informed = derrt.plan(problem, max_samples=3000, seed=3, checkpoints=checkpoints, informed=True)
+    # the first solution comes at sample 91: 1000 samples leave the informed run 800 to diverge in
+    checkpoints = tuple(range(64, 1000, 64))
+    plain = derrt.plan(problem, max_samples=1000, seed=3, checkpoints=checkpoints)
+    informed = derrt.plan(problem, max_samples=1000, seed=3, checkpoints=checkpoints, informed=True)
     first = plain.stats.first_solution_sample
-    assert first is not None and informed.stats.first_solution_sample == first
+    assert first is not None and first < 1000 - 4 * 64 and informed.stats.first_solution_sample == first
     # the chunk that finds the first solution still draws uniformly: the runs agree through it
     same = (first // 64 + 1) * 64
     def through(result):
@@ -82,6 +83,7 @@ def test_informed_runs_the_same_until_the_first_solution():
     assert informed.tree.nodes[nodes:].tolist() != plain.tree.nodes[nodes:].tolist()
 
 
+@pytest.mark.slow   # 24 plans of 1500 samples: ~5 s
 def test_informed_paths_are_no_longer_on_average_and_valid():
     """The issue's check: on the same seeds and budget, never worse on average over instances."""
     plain, informed = [], []
@@ -104,11 +106,15 @@ def test_informed_composes_with_a_model():
     from derrt.envs import narrow_passage
     from derrt.models import pretrained
 
-    sc = narrow_passage("val", 0)
-    r = derrt.plan(sc.problem, model=pretrained("narrow_passage_gru"), max_samples=600, seed=0, informed=True)
-    assert r.stats.samples == 600
-    if r.solved:
-        assert segments_clear_exact(sc.problem, r.path[:-1], r.path[1:]).all()
+    # an instance the GRU solves early (sample 141), so informed sampling steers most of the run
+    sc = narrow_passage("val", 2)
+    model = pretrained("narrow_passage_gru")
+    r = derrt.plan(sc.problem, model=model, max_samples=600, seed=2, informed=True)
+    plain = derrt.plan(sc.problem, model=model, max_samples=600, seed=2)
+    assert r.stats.samples == 600 and r.solved
+    assert r.stats.first_solution_sample == plain.stats.first_solution_sample < 600 - 4 * 64
+    assert len(r.tree) != len(plain.tree) or not np.array_equal(r.tree.nodes, plain.tree.nodes)
+    assert segments_clear_exact(sc.problem, r.path[:-1], r.path[1:]).all()
 
 
 def test_informed_refuses_bad_input():

@@ -1,4 +1,4 @@
-"""Planning among agents (issue #5): the Agents observer, per-agent models, roundabout traces, RRT*-joint."""
+"""Planning among agents: the Agents observer, per-agent models, roundabout traces, RRT*-joint."""
 
 import numpy as np
 import pytest
@@ -110,7 +110,7 @@ def _candidates(p: derrt.Problem, k: int = 12, seed: int = 0) -> np.ndarray:
     return p.start + np.random.default_rng(seed).uniform(-6, 6, (k, 2))
 
 
-@pytest.mark.parametrize("which", ["gru", "hmm"])
+@pytest.mark.parametrize("which", [pytest.param("gru", marks=pytest.mark.slow), "hmm"])
 def test_per_agent_models_are_invariant_to_the_order_of_the_agents(which, request):
     model = request.getfixturevalue(which)
     p = roundabout(5, "test", 4).snapshot(7)

@@ -39,6 +39,7 @@ MAPS = {  # name: (scenario, samples, minimum successes out of 8, grid cell size
 }
 
 
+@pytest.mark.slow   # 8 plans of 1500-3000 samples per map: 2-6 s each
 @pytest.mark.parametrize("name", sorted(MAPS))
 def test_success_rate_and_cost_on_fixed_maps(name):
     scenario, samples, min_success, h = MAPS[name]

@@ -4,11 +4,13 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+import shapely
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import derrt
 from derrt import Status
+from derrt.collision import CONTACT_TOL
 from derrt.rrtstar import k_rrt, rewire_neighbors
 from derrt.steering import ModelSteer, Steer
 
@@ -101,6 +103,79 @@ def test_empty_square_converges_towards_the_straight_line():
     costs = [derrt.plan(problem, max_samples=n, seed=0).cost for n in (300, 3000)]
     assert costs[1] <= costs[0] and costs[1] < 1.01 * optimum
     assert costs[1] >= optimum - 1e-9
+
+
+#: An empty square, start and goal far apart: the optimum is the straight line (less the goal radius),
+#: and with a step of a tenth of the side only rewiring straightens the early, crooked paths.
+EMPTY = derrt.Problem(derrt.World([(0, 100), (0, 100)]), (5, 5), (95, 95), goal_radius=2)
+EMPTY_OPTIMUM = math.hypot(90, 90) - 2
+
+
+@settings(max_examples=10)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_rewiring_improves_the_cost_to_within_seven_percent_of_the_optimum(seed):
+    """Measured at 1000 samples: 1.004-1.049 x the optimum over 700 seeds (median 1.024), and
+    better than at 250 samples in every one of 400. With rewiring disabled: 1.04-1.53 (median
+    1.18; 2.5% of runs under 1.07), and no better than at 250 samples in half the runs."""
+    r = derrt.plan(EMPTY, max_samples=1000, seed=seed, step_size=10.0, checkpoints=(250, 500, 1000))
+    at_250, at_500, at_1000 = (c.cost for c in r.stats.checkpoints)
+    assert at_1000 <= at_500 <= at_250 and at_1000 < at_250
+    assert EMPTY_OPTIMUM - 1e-9 <= at_1000 <= 1.07 * EMPTY_OPTIMUM, at_1000 / EMPTY_OPTIMUM
+
+
+class LocallyOptimalSteer(Steer):
+    """The classic steer that checks, as each node is added, that the node added before it
+    left the planner's choose-parent and rewire steps with nothing to improve in its near set
+    (its k_rrt ln(n) nearest older nodes within the step): no neighbour is a cheaper parent
+    for it, and it is no cheaper parent for any neighbour (edges judged by GEOS here).
+
+    That is all OMPL's RRT* promises: it rewires only the new node's neighbours, so an older
+    node may later be able to lower its cost through a neighbour (measured: a quarter of the
+    nodes of a 2000-sample tree in the empty square), and a whole-tree check would not hold."""
+
+    tracks_nodes = True
+
+    def bind(self, tree, step_size, rng, problem=None):
+        super().bind(tree, step_size, rng, problem)
+        self.tree, self.problem, self.checked = tree, problem, 0
+
+    def node_added(self, tree, i):
+        if i >= 2:               # node i - 1's rewiring is done, and nothing has changed since
+            self.check(i - 1)
+
+    def check(self, j):
+        tree, p = self.tree, self.problem
+        x, costs = tree.nodes[j], tree.costs
+        d = np.linalg.norm(tree.nodes[:j] - x, axis=1)
+        order = np.argsort(d, kind="stable")[:rewire_neighbors(j, k_rrt(p.dim))]
+        near = order[d[order] <= self.step_size * (1 + 1e-9)]
+        if not near.size:
+            return
+        gap = np.full(near.size, np.inf)    # an edge's clearance beyond contact (the reference's rule)
+        union = p.world.obstacle_union
+        if not union.is_empty:
+            lines = shapely.linestrings(np.stack([tree.nodes[near], np.broadcast_to(x, (near.size, 2))], axis=1))
+            gap = shapely.distance(lines, union) - p.robot_radius - CONTACT_TOL * p.world.diagonal
+        clear = gap > 1e-7 * p.world.diagonal         # clear edges; those within rounding of contact left out
+        near, dist = near[clear], d[near][clear]
+        tol = 1e-9 * p.world.diagonal
+        assert costs[j] <= (costs[near] + dist).min(initial=np.inf) + tol, "a neighbour is a cheaper parent"
+        assert np.all(costs[near] <= costs[j] + dist + tol), "the node is a cheaper parent for a neighbour"
+        self.checked += 1
+
+
+@settings(max_examples=10)
+@given(seed=st.integers(0, 100_000), radius=st.sampled_from([0.0, 0.5]), step=st.sampled_from([3.0, 6.0]))
+def test_each_new_node_leaves_its_near_set_with_nothing_to_rewire(seed, radius, step):
+    problem = random_problem(seed, radius)
+    steer = LocallyOptimalSteer()
+    r = derrt.plan(problem, max_samples=300, seed=seed, step_size=step, steer=steer)
+    if r.status in (Status.INVALID_START, Status.INVALID_GOAL):
+        return
+    if len(r.tree) > 1:
+        steer.check(len(r.tree) - 1)    # the last node, after its rewiring
+    assert steer.checked == len(r.tree) - 1          # every node: the one it grew from is within the step
+    assert_tree_consistent(problem, r.tree)          # costs are the parent's plus the edge, a tree
 
 
 def test_rewiring_formulas_match_ompl():
@@ -251,8 +326,8 @@ def test_time_limit_covers_setup_and_stats_report_it():
     r = derrt.plan(problem, steer=SlowBindSteer(), max_samples=10_000_000, seed=0, time_limit=0.5)
     assert r.stats.samples > 0 and r.stats.setup_time_s >= 0.3
     assert r.stats.setup_time_s + r.stats.time_s == pytest.approx(0.5, abs=0.05)
-    if r.solved:                                     # first solutions count from the call, setup included
-        assert r.stats.first_solution_time >= r.stats.setup_time_s
+    assert r.solved                                  # in the empty square, within a few dozen samples
+    assert r.stats.first_solution_time >= r.stats.setup_time_s   # counted from the call, setup included
 
 
 class ThreadRecordingSteer(Steer):

@@ -13,7 +13,7 @@ import derrt
 from derrt.envs import bug_trap, narrow_passage
 from derrt.envs.roundabout import roundabout
 from derrt.exceptions import NotFittedError
-from derrt.models import HMMSteering, load, pretrained
+from derrt.models import HMMSteering, hmm_math, load, pretrained
 from derrt.models.base import SteeringSettings
 from derrt.observers import Landmarks
 from derrt.steering import ModelSteer, _softmax
@@ -75,6 +75,7 @@ def _rewrite_header(path, out, change):
 # -- 1. the product's claim --------------------------------------------------------------------
 
 
+@pytest.mark.slow   # 80 plans of 600 samples: ~7 s
 def test_the_shipped_gru_beats_rrtstar_on_val(gru):
     """The shipped GRU with its carried settings (no settings passed) against RRT* at the
     scenario's step, on fixed val instances. Measured at 600 samples: GRU 30/40 (46/60),
@@ -212,11 +213,11 @@ def test_a_non_model_is_a_type_error_naming_its_type(model, type_name):
     ({"classic_sigma": 0.0}, derrt.InvalidInputError), ({"argmax": 1}, derrt.InvalidTypeError),
 ])
 def test_bad_steer_settings_are_refused(hmm, kw, error):
-    with pytest.raises(error):
-        ModelSteer(hmm, **kw)
     name = next(iter(kw))
+    with pytest.raises(error, match=f"^{name} must be"):     # refused for this setting, not another
+        ModelSteer(hmm, **kw)
     if name in ("k", "classic_weight", "mode"):   # the planner refuses them the same way
-        with pytest.raises(error):
+        with pytest.raises(error, match=f"^{name} must be"):
             derrt.plan(narrow_passage("val", 0).problem, model=hmm, max_samples=5, **kw)
 
 
@@ -233,13 +234,15 @@ def test_an_unfitted_model_fails_when_planning_and_bad_hmm_settings_are_refused(
     with pytest.raises(NotFittedError) as info:
         derrt.plan(p, model=HMMSteering(), max_samples=10)
     assert isinstance(info.value, derrt.DerrtError)
-    with pytest.raises(derrt.DerrtError):
+    with pytest.raises(NotFittedError, match="not fitted"):
         derrt.plan(p, steer=ModelSteer(HMMSteering()), max_samples=10)
-    for kw in ({"n_states": 0}, {"n_states": 1.5}, {"n_iter": 0}, {"variance_floor": 0.0}, {"n_init": 0}):
-        with pytest.raises(derrt.DerrtError):
+    # each refused for its own reason (a broad DerrtError would also pass for an unrelated one)
+    for kw, error in [({"n_states": 0}, derrt.InvalidInputError), ({"n_states": 1.5}, derrt.InvalidTypeError),
+                      ({"n_iter": 0}, derrt.InvalidInputError), ({"variance_floor": 0.0}, derrt.InvalidInputError),
+                      ({"n_init": 0}, derrt.InvalidInputError)]:
+        name = next(iter(kw))
+        with pytest.raises(error, match=f"^{name} must be"):
             HMMSteering(**kw)
-    with pytest.raises(derrt.InvalidInputError):
-        HMMSteering(n_states=0)
 
 
 # -- 4. the mixture ---------------------------------------------------------------------------------
@@ -470,20 +473,98 @@ def test_unstep_inverts_steps_for_every_observer():
             np.testing.assert_allclose(observer.unstep(problem, x, steps, 4.0), pts, atol=1e-12)
 
 
-def test_hmm_lazy_next_states_equal_the_batched_ones(hmm):
+def _forward_state(hmm, log_b):
+    """The predictive state log P(s_{t+1} | o_1..t) after the observations ``log_b`` (T, S), by
+    hmm_math's forward pass (tested against enumerating every state path), not the model's code."""
+    p = hmm.params_
+    if not len(log_b):
+        return p.log_pi.copy()
+    _, alpha = hmm_math.forward(p.log_pi, p.log_a, log_b)
+    return hmm_math.forward_step(alpha[-1], p.log_a) - hmm_math.logsumexp(alpha[-1])
+
+
+def _assert_same_states(got, reference):
+    """Equal as log probabilities; where the chain cannot enter a state (reference -inf or
+    below 1e-217) the model floors it at log(1e-300) ~ -690 instead."""
+    reachable = reference > -500.0
+    np.testing.assert_allclose(got[reachable], reference[reachable], rtol=0, atol=1e-8)
+    assert np.all(got[~reachable] < -500.0)
+
+
+def test_hmm_scores_and_next_states_are_the_forward_pass(hmm):
+    """score's log-likelihoods and next states, for one expansion and for rows of the batched
+    steer, against hmm_math's forward pass: at the root and after a path of four steps."""
     p = narrow_passage("val", 0).problem
+    params = hmm.params_
     rng = np.random.default_rng(0)
-    cands = p.start + rng.normal(0, 2.0, (9, 2))
-    f = hmm.observer.observe(p, p.start, cands, 6.0)
-    state = hmm.initial_state(p)
-    _, lazy = hmm.score(state, p.start, cands, None, f)
-    _, batched = hmm.score(np.stack([state, state]), p.start, cands, None, f[:, None].repeat(2, axis=1))
-    full = np.asarray(lazy)
-    assert full.shape == lazy.shape == (9, hmm.n_states)
-    for i in range(9):
-        np.testing.assert_allclose(lazy[i], full[i], atol=1e-12)
-        np.testing.assert_allclose(lazy[i], batched[i, 0], atol=1e-12)
-    np.testing.assert_allclose(lazy[2:5], full[2:5])
+    path = p.start + np.cumsum(rng.normal(0, 2.0, (4, 2)), axis=0)
+    walked = params.log_b(hmm.observer.observe(p, np.vstack([p.start, path[:-1]]), path, 6.0))   # (4, S)
+    np.testing.assert_array_equal(hmm.initial_state(p), params.log_pi)
+    for x, history in ((p.start, walked[:0]), (path[-1], walked)):
+        state = _forward_state(hmm, history)
+        before = hmm_math.forward(params.log_pi, params.log_a, history)[0] if len(history) else 0.0
+        cands = x + rng.normal(0, 2.0, (9, 2))
+        f = hmm.observer.observe(p, x, cands, 6.0)
+        log_p, nxt = hmm.score(state, x, cands, None, f)
+        # two rows of different states: this one and the root's (the same candidates)
+        rows_p, rows_next = hmm.score_rows(np.stack([state, params.log_pi]), np.stack([x, x]),
+                                           np.stack([cands, cands]), None, np.stack([f, f]))
+        assert log_p.shape == (9,) and nxt.shape == (9, hmm.n_states)
+        for i in range(9):
+            seq = np.vstack([history, params.log_b(f[i:i + 1])])
+            total = hmm_math.forward(params.log_pi, params.log_a, seq)[0]
+            for got_p, got_next in ((log_p[i], nxt[i]), (rows_p[0, i], rows_next[0, i])):
+                assert got_p == pytest.approx(total - before, rel=1e-9, abs=1e-9)   # the forward increment
+                _assert_same_states(got_next, _forward_state(hmm, seq))
+            root = hmm_math.forward(params.log_pi, params.log_a, seq[-1:])[0]
+            assert rows_p[1, i] == pytest.approx(root, rel=1e-9, abs=1e-9)
+            _assert_same_states(rows_next[1, i], _forward_state(hmm, seq[-1:]))
+
+
+def _softened(hmm, spread=10.0, mix=0.05):
+    """The HMM with its emissions ``spread`` x wider and its transitions mixed with uniform ones.
+    The shipped HMM's posteriors saturate (a whole tree holds two distinct states), so a
+    state kept from a node's old root path would still look right; these depend on the path."""
+    p, s = hmm.params_, hmm.n_states
+    arrays = {"log_pi": np.log((1 - mix) * np.exp(p.log_pi) + mix / s),
+              "log_a": np.log((1 - mix) * np.exp(p.log_a) + mix / s),
+              "means": p.means, "variances": spread * p.variances}
+    model = HMMSteering.from_saved(hmm.observer, {"n_states": s, "step_size": hmm.step_size_,
+                                                  "variance_floor": hmm.variance_floor}, arrays)
+    model.steering_ = hmm.steering_
+    return model
+
+
+@pytest.mark.parametrize("softened", [False, True])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_lazily_updated_hmm_states_equal_a_forward_pass_along_each_root_path(hmm, seed, softened):
+    """The states the steer caches (a new node's from its expansion's scoring, stale ones
+    recomputed from the nearest fresh ancestor after rewiring) against hmm_math's forward
+    pass over each node's root path, computed here from the tree alone."""
+    model = _softened(hmm) if softened else hmm
+    p = narrow_passage("val", 20 + seed).problem
+    steer = ModelSteer(model)
+    r = derrt.plan(p, steer=steer, max_samples=400, seed=seed)
+    tree, step = r.tree, model.steering_.step_size
+    n = len(tree)
+    assert n > 100 and steer.invalidated > 0       # rewiring moved subtrees: their states went stale
+    fresh = steer.fresh[:n].copy()
+    assert fresh[1:].any() and not fresh.all()     # states taken from the scoring, and stale ones
+    log_b = np.zeros((n, model.n_states))          # each node's edge from its parent, observed alone
+    for i in range(1, n):
+        a, b = tree.nodes[tree.parents[i]], tree.nodes[i]
+        log_b[i] = model.params_.log_b(model.observer.observe(p, a, b[None], step))[0]
+    references = []
+    for i in range(n):
+        chain = [i]
+        while chain[-1] > 0:
+            chain.append(int(tree.parents[chain[-1]]))
+        references.append(_forward_state(model, log_b[chain[-2::-1]]))
+        got = steer.states[i].copy() if fresh[i] else steer.state(i)    # as cached, or brought up to date
+        _assert_same_states(got, references[-1])
+    assert steer.recomputed > 0
+    if softened:   # the check can see a wrong path: most nodes' states are their own (measured: 3 in 4)
+        assert len(np.unique(np.round(references, 6), axis=0)) > n // 2
 
 
 def test_per_agent_gru_chain_equals_stepwise_advance():

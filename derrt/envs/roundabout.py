@@ -1,4 +1,4 @@
-"""The multi-agent roundabout (issue #5): swap sides of a central obstacle among moving agents.
+"""The multi-agent roundabout: swap sides of a central obstacle among moving agents.
 
 A 100x100 map with a disc obstacle placed at random near the centre. ``n_agents``
 other agents -- discs -- circle it counter-clockwise, each at its own radius and
