@@ -12,7 +12,7 @@ from derrt.observers import Landmarks
 from derrt.steering import ModelSteer
 from derrt.traces import collect_traces
 
-from .helpers import assert_tree_consistent, assert_valid_solution, state_from_root
+from .helpers import assert_tree_consistent, segments_clear_exact, state_from_root
 
 
 @pytest.fixture(scope="module")
@@ -96,8 +96,8 @@ def test_cached_hmm_states_equal_states_recomputed_from_the_root(hmm, seed):
     for i in range(len(tree)):
         np.testing.assert_allclose(steer.state(i), state_from_root(hmm, sc.problem, tree, i, 6.0), atol=1e-9)
     assert_tree_consistent(sc.problem, tree)
-    if result.solved:
-        assert_valid_solution(sc.problem, result)
+    path = result.path   # solved or not, the returned path is collision-free
+    assert len(path) == 1 or segments_clear_exact(sc.problem, path[:-1], path[1:]).all()
 
 
 def test_hmm_score_is_the_forward_increment(hmm, traces):

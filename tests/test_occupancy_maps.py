@@ -44,9 +44,8 @@ def test_every_kind_is_drawn_and_plannable():
     assert kinds == set(KINDS)
     sc = occupancy_map("val", 0, kind="rooms")
     r = derrt.plan(sc.problem, max_samples=3000, seed=0, step_size=sc.step_size)
-    assert r.stats.valid_moves > 0
-    if r.solved:
-        assert derrt.collision.make_checker(sc.problem.world).motions_valid(r.path[:-1], r.path[1:]).all()
+    assert r.stats.valid_moves > 0 and r.solved   # a rooms map at 3,000 samples (solved with this seed)
+    assert derrt.collision.make_checker(sc.problem.world).motions_valid(r.path[:-1], r.path[1:]).all()
 
 
 def test_registered_and_bad_kind():
