@@ -1,29 +1,84 @@
 """The ``derrt`` command line: ``derrt plan`` plans with RRT* or DeRRT* (``--model``) on a
 demo world, a generated instance (``ENV:SPLIT:SEED``, e.g. ``narrow_passage:test:3``), a
 JSON world file or a map file (MovingAI ``.map``, ROS ``.yaml``, ``.png``/``.pgm``/``.ppm``;
-``--start``/``--goal`` say where); ``derrt train`` retrains a shipped model."""
+``--start``/``--goal`` say where); ``derrt train`` retrains a shipped model.
+
+Every flag is checked before any work starts, and errors name the flag. The exit status
+says how it went (:data:`EXIT_CODES`): scripts can tell a found path (0) from bad input
+(2), a plan that found no path in its budget (3) and an interrupted run (130, 143).
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import re
+import signal
 import sys
+import textwrap
+import threading
+import time
 from pathlib import Path
 
 from .envs import DEMOS, ENVS, Roundabout, demo
+from .envs.splits import SPLITS
 from .exceptions import DerrtError, InvalidInputError
 from .maps import SUFFIXES
-from .problem import Problem
+from .models.training import RECIPES, shipped_path
+from .problem import Problem, Status
 from .rrtstar import plan
 from .world import World, load_world_file
 
 MAP_SUFFIXES = tuple(x for x in SUFFIXES if x != ".json")
+EXIT_OK, EXIT_ERROR, EXIT_NO_SOLUTION, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 3, 130, 143
+#: What each exit status means (the help's epilogs).
+EXIT_CODES = {
+    EXIT_OK: "done: derrt plan found a path to the goal (status=EXACT); derrt train saved the model",
+    EXIT_ERROR: "bad input, named in the message: a flag's value, a missing file, a start or goal inside an "
+                "obstacle, a file that is not a derrt model, ...",
+    EXIT_NO_SOLUTION: "derrt plan: no path reached the goal within --samples or --time-limit "
+                      "(status=APPROXIMATE; the picture shows the path that ends nearest the goal)",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C)",
+    EXIT_TERMINATED: "terminated (SIGTERM)",
+}
+#: Seconds between two "still planning" lines on stderr.
+PROGRESS_EVERY = 2.0
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread as Ctrl-C raises KeyboardInterrupt, so both unwind the same way."""
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="derrt", description="Learned sampling-based motion planning.")
+    args = _parser().parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()   # only it may set handlers
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if main_thread else None
+    try:
+        if args.command == "train":
+            return _train(args)
+        return _plan(args)
+    except DerrtError as exc:
+        print(f"derrt: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        return _stopped("interrupted", EXIT_INTERRUPTED)
+    except Terminated:
+        return _stopped("terminated", EXIT_TERMINATED)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def _parser() -> argparse.ArgumentParser:
+    raw = argparse.RawDescriptionHelpFormatter   # keeps the epilogs' tables
+    parser = argparse.ArgumentParser(prog="derrt", description="Learned sampling-based motion planning.",
+                                     epilog=_exit_codes(*EXIT_CODES), formatter_class=raw)
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("plan", help="plan with RRT* (or DeRRT* with --model) and draw the tree and path")
+    p = sub.add_parser("plan", help="plan with RRT* (or DeRRT* with --model) and draw the tree and path",
+                       description="Plan with RRT* (or DeRRT* with --model), print the result's status and\n"
+                                   "statistics, and draw the tree and path with --out.",
+                       epilog=_exit_codes(*EXIT_CODES), formatter_class=raw)
     p.add_argument("--world", default="forest",
                    help=f"a demo world ({', '.join(sorted(DEMOS))}), a generated instance ENV:SPLIT:SEED "
                         f"(ENV one of {', '.join(sorted(ENVS))}; e.g. narrow_passage:test:3), a JSON world file "
@@ -45,22 +100,36 @@ def main(argv: list[str] | None = None) -> int:
                         "its carried settings apply unless --k/--classic-weight/--mode/--step-size are given")
     p.add_argument("--k", type=int, default=None, help="DeRRT* candidates per expansion (default: the model's)")
     p.add_argument("--classic-weight", type=float, default=None,
-                   help="DeRRT* weight of the classic steer in the mixture (default: the model's)")
+                   help="DeRRT* weight of the classic steer in the mixture, 0-1 (default: the model's)")
     p.add_argument("--mode", choices=("candidates", "proposal"), default=None,
                    help="DeRRT* steer mode (default: the model's)")
     p.add_argument("--samples", type=int, default=3000, help="planner iterations (default 3000)")
+    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="stop after this many seconds, setup included, even before --samples iterations "
+                        "(default: no limit)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--step-size", type=float, default=None,
                    help="steering range (default: the model's, else the instance's or the world's)")
-    p.add_argument("--goal-bias", type=float, default=0.05)
+    p.add_argument("--goal-bias", type=float, default=0.05,
+                   help="probability that an iteration samples the goal instead of a uniform point, 0-1 "
+                        "(default 0.05)")
     p.add_argument("--collision", choices=("auto", "geos", "vector", "fcl"), default="auto",
                    help="collision backend (default auto: GEOS)")
     p.add_argument("--informed", action="store_true",
                    help="Informed RRT*: once a path exists, sample only where it can be improved")
-    p.add_argument("--out", default=None, help="write a picture of the tree and path here (PNG)")
-    t = sub.add_parser("train", help="retrain a shipped model from scratch, or on your own maps")
-    t.add_argument("name", help="the model's name, e.g. narrow_passage_hmm")
-    t.add_argument("--out", default=None, help="where to save it (default: inside the package)")
+    p.add_argument("--out", default=None,
+                   help="write a picture of the tree and path here (.png, or .svg, .pdf, ...; its folder "
+                        "must exist)")
+    t = sub.add_parser("train", help="retrain a shipped model from scratch, or on your own maps",
+                       description="Retrain a shipped model from its recipe (or, for occupancy_gru, on your\n"
+                                   "own maps with --maps) and save it to --out.",
+                       epilog=_recipes() + "\n\n" + _exit_codes(EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED,
+                                                                  EXIT_TERMINATED),
+                       formatter_class=raw)
+    t.add_argument("name", help="the recipe: one of the names listed below, e.g. narrow_passage_hmm")
+    t.add_argument("--out", default=None,
+                   help="where to save the model (default ./NAME.npz; required with --maps). The shipped "
+                        "model is replaced only if --out names its file inside the package")
     t.add_argument("--maps", default=None,
                    help="train on your own map files instead (a folder of .map/.yaml/.png/.pgm/.ppm/.json; "
                         "occupancy_gru only; needs --out)")
@@ -71,43 +140,183 @@ def main(argv: list[str] | None = None) -> int:
                         "(default 30 100, as the procedural maps)")
     t.add_argument("--traces", type=int, default=None, help="training traces (default: the recipe's)")
     t.add_argument("--samples", type=int, default=None, help="RRT* iterations per trace (default: the recipe's)")
-    t.add_argument("--jobs", type=int, default=-1, help="parallel processes (joblib; default all cores)")
+    t.add_argument("--jobs", type=int, default=-1,
+                   help="parallel processes (joblib; default -1: all cores, -2: all but one, ...)")
     t.add_argument("--save-traces", default=None, help="also save the traces (.npz)")
     t.add_argument("--from-traces", default=None, help="train on these saved traces instead of collecting them")
     t.add_argument("--scheduler", default=None,
                    help="collect the traces on a Dask cluster: its scheduler's address (tcp://host:8786), or "
                         "'local' for a LocalCluster here (needs pip install \"derrt[dask]\")")
-    args = parser.parse_args(argv)
-    try:
-        if args.command == "train":
-            return _train(args)
-        return _plan(args)
-    except DerrtError as exc:
-        print(f"derrt: error: {exc}", file=sys.stderr)
-        return 2
+    return parser
 
 
-def _train(args: argparse.Namespace) -> int:
-    import time
+def _exit_codes(*codes: int) -> str:
+    lines = ["exit status:"]
+    for code in codes:
+        lines.extend(textwrap.wrap(EXIT_CODES[code], 88, initial_indent=f"  {code:<5}", subsequent_indent=" " * 7))
+    return "\n".join(lines)
 
-    from .cluster import scale_out
-    from .models.training import train
 
-    t0 = time.perf_counter()
-    with scale_out(args.scheduler):
-        model, traces = train(args.name, args.out, n_traces=args.traces, samples=args.samples,
-                              n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces,
-                              maps=args.maps, resolution=args.resolution,
-                              distance=None if args.distance is None else tuple(args.distance))
-    if hasattr(model, "monitor_"):
-        hist = model.monitor_.history
-        fit = f"EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}"
-    else:
-        fit = f"{len(model.history_)} epochs, best validation log-density {-model.best_val_nll_:.3f} per step"
-    where = f" on {len(traces.source['maps'])} map files" if traces.env == "maps" else ""
-    print(f"trained {args.name} on {len(traces)} traces{where} ({sum(len(p) for p in traces.paths)} points) in "
-          f"{time.perf_counter() - t0:.1f}s; {fit}")
-    return 0
+def _recipes() -> str:
+    """The recipes ``derrt train`` knows, one entry each, for its help."""
+    lines = ["recipes:"]
+    for name, r in RECIPES.items():   # in their order: a description may refer to the one before
+        lines.extend(textwrap.wrap(r.description, 96, initial_indent=f"  {name:<26}",
+                                   subsequent_indent=" " * 28))
+    return "\n".join(lines)
+
+
+# -- checks that name the flag -----------------------------------------------------------------------------
+
+
+def _check(flag: str, value: float | None, low: float | None = None, high: float | None = None,
+           strict: bool = False) -> None:
+    """Refuse ``value`` (None: not given) unless it is a finite number in range, naming ``flag``."""
+    if value is None:
+        return
+    if not math.isfinite(value):
+        raise InvalidInputError(f"{flag} must be a finite number, got {value}")
+    if high is not None and not low <= value <= high:
+        raise InvalidInputError(f"{flag} must be in [{low:g}, {high:g}], got {value:g}")
+    if low is not None and (value < low or (strict and value == low)):
+        raise InvalidInputError(f"{flag} must be {'>' if strict else '>='} {low:g}, got {value:g}")
+
+
+def _check_plan_flags(args: argparse.Namespace) -> None:
+    _check("--samples", args.samples, 1)
+    _check("--seed", args.seed, 0)
+    _check("--time-limit", args.time_limit, 0, strict=True)
+    _check("--step-size", args.step_size, 0, strict=True)
+    _check("--goal-bias", args.goal_bias, 0, 1)
+    _check("--goal-radius", args.goal_radius, 0)
+    _check("--robot-radius", args.robot_radius, 0)
+    _check("--resolution", args.resolution, 0, strict=True)
+    _check("--k", args.k, 1)
+    _check("--classic-weight", args.classic_weight, 0, 1)
+    for flag in ("start", "goal", "origin"):
+        for v in getattr(args, flag) or ():
+            _check(f"--{flag}", v)
+    if args.out:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        _check_out("--out", args.out, sorted(FigureCanvasAgg.get_supported_filetypes()))
+
+
+def _check_out(flag: str, path: str, suffixes: list[str] | None = None) -> None:
+    """Refuse an output path that cannot be written, before any work is done."""
+    p = Path(path)
+    folder = p.parent
+    if p.is_dir():
+        raise InvalidInputError(f"{flag} {path} is a folder: give a file name in it")
+    if not folder.is_dir():
+        problem = "is a file, not a folder" if folder.exists() else "does not exist"
+        raise InvalidInputError(f"{flag} {path}: the folder {str(folder)!r} {problem}")
+    if not os.access(folder, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise InvalidInputError(f"{flag} {path}: no permission to write there")
+    if suffixes is not None and p.suffix.lower().lstrip(".") not in suffixes:
+        kind = f"a {p.suffix!r} file" if p.suffix else "a file without a suffix"
+        raise InvalidInputError(f"{flag} {path}: cannot draw {kind}; use .png (or "
+                                f"{', '.join('.' + s for s in suffixes if s != 'png')})")
+
+
+# -- derrt plan ---------------------------------------------------------------------------------------------
+
+
+def _plan(args: argparse.Namespace) -> int:
+    _check_plan_flags(args)
+    problem, step = _world(args)
+    settings = {"k": args.k, "classic_weight": args.classic_weight, "mode": args.mode}
+    common = {"max_samples": args.samples, "seed": args.seed, "goal_bias": args.goal_bias,
+              "collision": args.collision, "informed": args.informed, "time_limit": args.time_limit}
+    if args.model is None:
+        if any(v is not None for v in settings.values()):
+            raise InvalidInputError("--k, --classic-weight and --mode configure DeRRT*: give --model too")
+        step = args.step_size if args.step_size is not None else step
+        with _Progress(args) as progress:
+            result = plan(problem, step_size=step, progress=progress.update, **common)
+    else:   # the model's carried step size unless --step-size is given
+        model = _load_model(args.model)
+        with _Progress(args) as progress:
+            result = plan(problem, model=model, step_size=args.step_size, progress=progress.update, **common,
+                          **settings)
+    s = result.stats
+    cost = f"{result.cost:.3f}" if result.solved else "inf"
+    print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "
+          f"valid_moves={s.valid_moves} rejected_moves={s.rejected_moves} "
+          f"collision_checks={s.collision_checks} time={s.time_s:.3f}s setup_time={s.setup_time_s:.3f}s "
+          f"first_solution_sample={s.first_solution_sample}"
+          + (f" steer_time={s.steer_time_s:.3f}s" if args.model else ""), flush=True)
+    if result.status in (Status.INVALID_START, Status.INVALID_GOAL):
+        raise InvalidInputError(_in_collision(problem, result.status, args.collision))
+    if args.out:
+        from .viz import plot
+
+        try:
+            plot(result, problem, path=args.out)
+        except (OSError, ValueError) as exc:
+            raise InvalidInputError(f"--out {args.out}: cannot write the picture: {exc}") from exc
+        print(f"wrote {args.out}")
+    if not result.solved:
+        stopped = " before --time-limit ran out" if s.samples < args.samples else f" in {s.samples} samples"
+        print(f"derrt: no path reached the goal{stopped} (exit status {EXIT_NO_SOLUTION}); raise --samples"
+              + (" or --time-limit" if args.time_limit is not None else ""), file=sys.stderr)
+        return EXIT_NO_SOLUTION
+    return EXIT_OK
+
+
+def _in_collision(problem: Problem, status: Status, backend: str) -> str:
+    """Which of start and goal is in collision, where, and whether the robot's radius is why."""
+    from .collision import make_checker
+
+    which, point = ("start", problem.start) if status is Status.INVALID_START else ("goal", problem.goal)
+    where = ", ".join(f"{v:g}" for v in point)
+    if problem.robot_radius > 0 and make_checker(problem.world, 0.0, backend).state_valid(point):
+        return (f"the {which} ({where}) is within the robot radius {problem.robot_radius:g} of an obstacle: "
+                f"move it (--{which} X Y) or shrink --robot-radius")
+    return f"the {which} ({where}) is inside an obstacle: move it (--{which} X Y)"
+
+
+class _Progress:
+    """A "still planning" line on stderr every :data:`PROGRESS_EVERY` seconds of a long plan (the
+    samples so far and the best cost, from ``plan(progress=)``), rewritten in place on a terminal."""
+
+    def __init__(self, args: argparse.Namespace, stream=None) -> None:
+        self.stream = stream or sys.stderr
+        self.limit = f", at most {args.time_limit:g} s" if args.time_limit is not None else ""
+        self.max_samples = args.samples
+        self.samples, self.cost = 0, math.inf
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.width = 0
+
+    def __enter__(self) -> _Progress:
+        self.started = time.perf_counter()
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.done.set()
+        self.thread.join()
+        if self.width:   # clear the line on a terminal
+            self.stream.write("\r" + " " * self.width + "\r")
+            self.stream.flush()
+
+    def update(self, samples: int, cost: float) -> None:
+        """``plan()``'s progress hook: read by the printing thread (two plain assignments)."""
+        self.samples, self.cost = samples, cost
+
+    def _run(self) -> None:
+        tty = self.stream.isatty()
+        while not self.done.wait(PROGRESS_EVERY):
+            best = f"best cost {self.cost:.3f}" if math.isfinite(self.cost) else "no path yet"
+            line = (f"derrt: planning, {time.perf_counter() - self.started:.0f} s so far, {self.samples:,} of "
+                    f"{self.max_samples:,} samples{self.limit}, {best}")
+            if tty:
+                self.stream.write("\r" + line.ljust(self.width))
+                self.width = max(self.width, len(line))
+            else:
+                self.stream.write(line + "\n")
+            self.stream.flush()
 
 
 def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
@@ -143,14 +352,28 @@ def _named_world(args: argparse.Namespace) -> tuple[Problem | None, float | None
         split, _, seed = rest.partition(":")
         if not re.fullmatch(r"[0-9]+", seed):
             raise InvalidInputError(f"a generated instance is ENV:SPLIT:SEED (e.g. {env}:test:3), got {spec!r}")
-        scenario = ENVS[env](split, int(seed))
+        try:
+            scenario = ENVS[env](split, int(seed))
+        except InvalidInputError as exc:   # e.g. an unknown split
+            raise InvalidInputError(f"--world {spec}: {exc}") from None
         if isinstance(scenario, Roundabout):   # the agents where they are at t = 0, as discs
             return scenario.snapshot(0), scenario.step_size
         return scenario.problem, scenario.step_size
     if Path(spec).suffix.lower() in MAP_SUFFIXES:
         return None, None
+    if not Path(spec).is_file():
+        raise InvalidInputError(_unknown_world(spec))
     data = load_world_file(spec)
     return Problem.from_dict(data), data.get("step_size")
+
+
+def _unknown_world(spec: str) -> str:
+    if Path(spec).suffix.lower() == ".json":
+        return f"--world {spec}: no such file"
+    return (f"--world {spec!r} is no world derrt knows. Give a built-in world ({', '.join(sorted(DEMOS))}); "
+            f"a generated instance ENV:SPLIT:SEED (ENV one of {', '.join(sorted(ENVS))}, SPLIT one of "
+            f"{', '.join(SPLITS)}, e.g. narrow_passage:test:3); a JSON world file (.json); or a map file "
+            f"({', '.join(MAP_SUFFIXES)}; with --start and --goal)")
 
 
 def _load_model(spec: str):
@@ -158,41 +381,98 @@ def _load_model(spec: str):
 
     if spec in pretrained():
         return pretrained(spec)
-    if Path(spec).is_file():
+    if not Path(spec).is_file():
+        raise InvalidInputError(f"--model {spec!r} is neither a shipped model ({', '.join(pretrained())}) "
+                                "nor a file")
+    try:
         return load(spec)
-    raise InvalidInputError(f"--model {spec!r} is neither a shipped model ({', '.join(pretrained())}) nor a file")
+    except InvalidInputError as exc:   # its messages start with the path: "--model PATH is not ..."
+        raise InvalidInputError(f"--model {exc}") from None
 
 
-def _plan(args: argparse.Namespace) -> int:
-    problem, step = _world(args)
-    settings = {"k": args.k, "classic_weight": args.classic_weight, "mode": args.mode}
-    if args.model is None:
-        if any(v is not None for v in settings.values()):
-            raise InvalidInputError("--k, --classic-weight and --mode configure DeRRT*: give --model too")
-        step = args.step_size if args.step_size is not None else step
-        result = plan(problem, max_samples=args.samples, seed=args.seed, step_size=step,
-                      goal_bias=args.goal_bias, collision=args.collision, informed=args.informed)
-    else:   # the model's carried step size unless --step-size is given
-        result = plan(problem, model=_load_model(args.model), max_samples=args.samples, seed=args.seed,
-                      step_size=args.step_size, goal_bias=args.goal_bias, collision=args.collision,
-                      informed=args.informed, **settings)
-    s = result.stats
-    cost = f"{result.cost:.3f}" if result.solved else "inf"
-    print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "
-          f"valid_moves={s.valid_moves} rejected_moves={s.rejected_moves} "
-          f"collision_checks={s.collision_checks} time={s.time_s:.3f}s setup_time={s.setup_time_s:.3f}s "
-          f"first_solution_sample={s.first_solution_sample}"
-          + (f" steer_time={s.steer_time_s:.3f}s" if args.model else ""))
-    if args.out:
-        from .viz import plot
+# -- derrt train --------------------------------------------------------------------------------------------
 
-        try:
-            plot(result, problem, path=args.out)
-        except (OSError, ValueError) as exc:
-            print(f"derrt: error: cannot write {args.out!r}: {exc}", file=sys.stderr)
-            return 2
-        print(f"wrote {args.out}")
-    return 0
+
+def _train(args: argparse.Namespace) -> int:
+    from .cluster import scale_out
+    from .models.training import train
+
+    _check("--traces", args.traces, 1)
+    _check("--samples", args.samples, 1)
+    _check("--resolution", args.resolution, 0, strict=True)
+    if args.jobs == 0:
+        raise InvalidInputError("--jobs must be >= 1, or negative to count back from all cores (-1: all), got 0")
+    if args.distance is not None:
+        low, high = args.distance
+        _check("--distance", low, 0)
+        _check("--distance", high)
+        if not low < high:
+            raise InvalidInputError(f"--distance LOW HIGH needs LOW < HIGH, got {low:g} {high:g}")
+    if args.maps is not None and args.out is None:
+        raise InvalidInputError(f"training {args.name} on your own maps needs --out FILE: where to save the "
+                                f"model (the shipped {args.name} stays as it is)")
+    out = Path(args.out if args.out is not None else f"{args.name}.npz")
+    _check_out("--out", str(out))
+    if args.save_traces:
+        _check_out("--save-traces", args.save_traces)
+    t0 = time.perf_counter()
+    with scale_out(args.scheduler):
+        model, traces = train(args.name, out, n_traces=args.traces, samples=args.samples,
+                              n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces,
+                              maps=args.maps, resolution=args.resolution,
+                              distance=None if args.distance is None else tuple(args.distance))
+    if hasattr(model, "monitor_"):
+        hist = model.monitor_.history
+        fit = f"EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}"
+    else:
+        fit = f"{len(model.history_)} epochs, best validation log-density {-model.best_val_nll_:.3f} per step"
+    maps = traces.source.get("maps")
+    where = f" on {len(maps)} map files" if maps else ""
+    print(f"trained {args.name} on {len(traces)} traces{where} ({sum(len(p) for p in traces.paths)} points) in "
+          f"{time.perf_counter() - t0:.1f}s; {fit}")
+    if args.save_traces:
+        saved = args.save_traces if args.save_traces.endswith(".npz") else args.save_traces + ".npz"   # numpy's
+        print(f"saved the traces to {saved}")
+    replaced = args.name in RECIPES and out.resolve() == shipped_path(args.name)
+    print(f"wrote {out}" + (f" (replacing the shipped {args.name})" if replaced else ""))
+    return EXIT_OK
+
+
+# -- stopping cleanly -------------------------------------------------------------------------------------
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated
+
+
+def _stopped(what: str, code: int) -> int:
+    """After Ctrl-C or SIGTERM: stop the worker processes, say so in one line, exit with ``code``."""
+    main_thread = threading.current_thread() is threading.main_thread()
+    if main_thread:   # a second Ctrl-C must not interrupt the clean-up
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        _stop_workers()
+    except Exception as exc:   # best effort: the pool may be half torn down already
+        print(f"derrt: could not stop the worker processes: {exc}", file=sys.stderr)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
+    print(f"derrt: {what}", file=sys.stderr)
+    return code
+
+
+def _stop_workers() -> None:
+    """Kill joblib's pool of worker processes, if this run started one.
+
+    joblib keeps its (loky) workers alive between calls to reuse them; an interrupted
+    collection aborts its own tasks, but idle workers would linger until the interpreter's
+    exit handlers run, and not at all if the exit is abrupt. ``get_reusable_executor()``
+    would start a pool if none exists, so the module's current one is read instead.
+    """
+    loky = sys.modules.get("joblib.externals.loky.reusable_executor")
+    executor = getattr(loky, "_executor", None)
+    if executor is not None:
+        executor.shutdown(wait=True, kill_workers=True)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,7 +116,8 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
          k: int | None = None, classic_weight: float | None = None, mode: str | None = None,
          goal_bias: float = 0.05, seed: int | None = None,
          time_limit: float | None = None, collision: str = "auto", informed: bool = False,
-         steer: Steer | None = None, checkpoints=(), checker: CollisionChecker | None = None) -> PlanResult:
+         steer: Steer | None = None, checkpoints=(), checker: CollisionChecker | None = None,
+         progress: Callable[[int, float], object] | None = None) -> PlanResult:
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
     ``max_samples`` counts iterations (one ``x_rand`` each). With a model,
@@ -133,8 +135,10 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     ``checker`` replaces the collision checker outright (e.g.
     :class:`derrt.agents.JointChecker` in a joint space). ``informed=True`` is Informed
     RRT* (:mod:`derrt.informed`): once a solution exists, ``x_rand`` is drawn from the
-    states that can still improve it, with or without a model. Deterministic for a
-    given ``seed``.
+    states that can still improve it, with or without a model. ``progress(samples,
+    best_cost)`` is called after every chunk of 64 samples (``best_cost`` is ``inf``
+    until a path reaches the goal), so a long plan can show how far it is; it must not
+    change the problem or the model. Deterministic for a given ``seed``.
     """
     started = time.perf_counter()   # time_limit covers everything from here: setup too
     if not isinstance(problem, Problem):
@@ -160,6 +164,8 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         steer = Steer()
     elif not isinstance(steer, Steer):
         raise InvalidTypeError(f"steer must be a derrt.Steer, got {type(steer).__name__}")
+    if progress is not None and not callable(progress):
+        raise InvalidTypeError(f"progress must be a callable (samples, best_cost), got {progress!r}")
     if checker is not None and not isinstance(checker, CollisionChecker):
         raise InvalidTypeError(f"checker must be a derrt CollisionChecker, got {type(checker).__name__}")
     if checker is not None and checker.world.dim != problem.dim:
@@ -172,15 +178,17 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     with single_threaded():
         if checker is None:
             checker = make_checker(problem.world, problem.robot_radius, collision)
-        return RRTStar(problem, checker, steer, step, config).solve(started)
+        return RRTStar(problem, checker, steer, step, config, progress).solve(started)
 
 
 class RRTStar:
     """One run of RRT* on a problem; ``solve()`` returns the :class:`PlanResult`."""
 
     def __init__(self, problem: Problem, checker: CollisionChecker, steer: Steer,
-                 step_size: float, config: PlannerConfig) -> None:
+                 step_size: float, config: PlannerConfig,
+                 progress: Callable[[int, float], object] | None = None) -> None:
         self.problem = problem
+        self.progress = progress
         self.checker = checker
         self.steer = steer
         self.step_size = float(step_size)
@@ -301,6 +309,9 @@ class RRTStar:
                     closest, closest_d2 = i_new, d2
                 self._rewire(i_new, cost, near, dist)
             else:
+                if self.progress is not None:
+                    best = float(tree.costs[np.asarray(goal_nodes)].min()) if goal_nodes else math.inf
+                    self.progress(samples, best)
                 continue
             break  # the deadline passed
 

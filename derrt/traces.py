@@ -8,7 +8,7 @@ vertices, so every demonstrated step is a valid motion (the last step of a path,
 these splits, may be shorter than ``step_size``).
 
 Runs are independent, so they fan out through joblib (``n_jobs`` local processes by
-default, a tqdm bar for progress). The same call runs on a cluster through joblib's
+default, a tqdm bar that moves as traces arrive). The same call runs on a cluster through joblib's
 backends, e.g. ``with joblib.parallel_config(backend="dask"): collect_traces(...)``
 inside a ``dask.distributed.Client`` (or ``backend="ray"`` after
 ``ray.util.joblib.register_ray()``).
@@ -17,13 +17,16 @@ inside a ``dask.distributed.Client`` (or ``backend="ray"`` after
 from __future__ import annotations
 
 import json
-import zipfile
+import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import _validate
+from ._npz import read_npz
 from .collision import make_checker
 from .envs import ENVS
 from .exceptions import InvalidInputError
@@ -42,7 +45,9 @@ class TraceSet:
     a trace solves: for ``"roundabout"`` traces (:func:`collect_episode_traces`),
     ``n_agents`` and ``t0``, the time step whose snapshot the trace starts from.
     ``source`` describes the instances of ``"maps"`` traces, which come from a user's
-    map files (:class:`derrt.envs.map_files.MapQueries`, its ``to_dict()``).
+    map files (:class:`derrt.envs.map_files.MapQueries`, its ``to_dict()``); :data:`KINDS`
+    says how each such kind rebuilds its problems. ``meta`` records how the traces were
+    collected (RRT*'s budget, the instances tried); :meth:`save` keeps all of it.
     """
 
     env: str
@@ -62,41 +67,83 @@ class TraceSet:
         return np.concatenate(self.paths), np.array([len(p) for p in self.paths])
 
     def problem(self, i: int):
-        if self.env == "roundabout":
-            from .envs.roundabout import roundabout
-
-            missing = [c for c in ("n_agents", "t0") if len(self.columns.get(c, ())) != len(self.paths)]
-            if missing:
-                raise InvalidInputError(f"roundabout traces need the columns {missing} (one value per trace): "
-                                        "which snapshot each trace starts from")
-
-            scenario = roundabout(int(self.columns["n_agents"][i]), self.split, self.seeds[i])
-            return scenario.snapshot(int(self.columns["t0"][i]), self.paths[i][0])
-        return _scenarios(self.env, self.source)(self.split, self.seeds[i]).problem
+        """The problem trace ``i`` solves, rebuilt from the trace set's instance data."""
+        kind = KINDS.get(self.env)
+        if kind is not None:
+            return kind.problem(self, i)
+        return ENVS[self.env](self.split, self.seeds[i]).problem
 
     def save(self, path: str | Path) -> None:
         x, lengths = self.concatenated()
         columns = {f"column_{k}": np.asarray(v, dtype=np.int64) for k, v in self.columns.items()}
         np.savez_compressed(path, format=TRACE_FORMAT, env=self.env, split=self.split, points=x,
                             lengths=lengths, seeds=np.asarray(self.seeds), step_size=self.step_size,
-                            source=json.dumps(self.source), **columns)
+                            source=json.dumps(self.source), meta=json.dumps(self.meta, default=_plain),
+                            **columns)
 
     @classmethod
     def load(cls, path: str | Path) -> TraceSet:
+        """Read a file written by :meth:`save` (files from before ``meta`` was saved load with ``meta={}``)."""
+        f = read_npz(path, "derrt trace file")
         try:
-            with np.load(path, allow_pickle=False) as f:
-                if int(f["format"]) != TRACE_FORMAT:
-                    raise InvalidInputError(f"{path}: trace format {int(f['format'])}, expected {TRACE_FORMAT}")
-                lengths = f["lengths"]
-                paths = np.split(f["points"], np.cumsum(lengths)[:-1])
-                columns = {k[7:]: f[k].tolist() for k in f.files if k.startswith("column_")}
-                source = json.loads(str(f["source"])) if "source" in f.files else {}
-                return cls(str(f["env"]), str(f["split"]), paths, f["seeds"].tolist(), float(f["step_size"]),
-                           columns=columns, source=source)
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            if int(f["format"]) != TRACE_FORMAT:
+                raise InvalidInputError(f"{path}: trace format {int(f['format'])}, expected {TRACE_FORMAT}")
+            paths = np.split(f["points"], np.cumsum(f["lengths"])[:-1])
+            columns = {k[7:]: f[k].tolist() for k in f if k.startswith("column_")}
+            source = json.loads(str(f["source"])) if "source" in f else {}
+            meta = json.loads(str(f["meta"])) if "meta" in f else {}
+            return cls(str(f["env"]), str(f["split"]), paths, f["seeds"].tolist(), float(f["step_size"]),
+                       meta=meta, columns=columns, source=source)
+        except KeyError as exc:
+            raise InvalidInputError(f"{path} is not a derrt trace file (it has no {exc} array)") from None
+        except ValueError as exc:
             if isinstance(exc, InvalidInputError):
                 raise
             raise InvalidInputError(f"{path} is not a derrt trace file: {exc}") from exc
+
+
+def _plain(value):
+    """JSON for the numpy scalars a ``meta`` dict may hold."""
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"meta values must be JSON data, got {type(value).__name__}")
+
+
+def _snapshot_problem(traces: TraceSet, i: int):
+    """A roundabout trace's problem: the snapshot at the trace's start time, with its agents as discs."""
+    from .envs.roundabout import roundabout
+
+    missing = [c for c in ("n_agents", "t0") if len(traces.columns.get(c, ())) != len(traces.paths)]
+    if missing:
+        raise InvalidInputError(f"roundabout traces need the columns {missing} (one value per trace): "
+                                "which snapshot each trace starts from")
+    scenario = roundabout(int(traces.columns["n_agents"][i]), traces.split, traces.seeds[i])
+    return scenario.snapshot(int(traces.columns["t0"][i]), traces.paths[i][0])
+
+
+def _map_problem(traces: TraceSet, i: int):
+    """A map-file trace's query, regenerated from the trace set's ``source``."""
+    from .envs.map_files import MapQueries
+
+    return MapQueries.from_dict(traces.source)(traces.split, traces.seeds[i]).problem   # maps load once a process
+
+
+@dataclass(frozen=True)
+class TraceKind:
+    """A kind of trace set whose problems are not ``ENVS[env](split, seed).problem``."""
+
+    problem: Callable[[TraceSet, int], object]   # (traces, i) -> trace i's Problem
+    collected_by: str                             # what collects such traces
+
+
+#: The trace kinds that need more than a seed to rebuild a problem, by ``TraceSet.env``; every other
+#: ``env`` names a generator of :data:`derrt.envs.ENVS` whose instances :func:`collect_traces` plans.
+KINDS = {
+    "roundabout": TraceKind(_snapshot_problem,
+                            "the roundabout's agents move: its traces come from whole episodes, "
+                            "derrt.traces.collect_episode_traces(n_maps, agents=...)"),
+    "maps": TraceKind(_map_problem, "traces on map files come from collect_traces(MapQueries(folder), n)"),
+}
 
 
 def resample_path(path: np.ndarray, step: float, motion_valid) -> np.ndarray:
@@ -124,13 +171,16 @@ def resample_path(path: np.ndarray, step: float, motion_valid) -> np.ndarray:
     return np.asarray(out)
 
 
-def _scenarios(env: str, source: dict):
-    """The ``(split, seed) -> Scenario`` generator of a trace set's instances."""
-    if env == "maps":
-        from .envs.map_files import MapQueries
-
-        return MapQueries.from_dict(source)        # cheap again: its maps are loaded once per process
-    return ENVS[env]
+@contextmanager
+def _stopping(results) -> Iterator[None]:
+    """Close joblib's result generator however the loop over it ends: closed early (an interrupt), it
+    cancels the running tasks and stops the workers; its warning about the cancelled tasks is noise then."""
+    try:
+        yield
+    finally:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            results.close()
 
 
 def _one_trace(env, split: str, seed: int, samples: int) -> np.ndarray | None:
@@ -157,9 +207,8 @@ def collect_traces(env, n: int, split: str = "train", samples: int = 10_000, see
         return _collect(env, "maps", env.to_dict(), n, split, samples, seed, n_jobs, progress)
     if not isinstance(env, str) or env not in ENVS:
         raise InvalidInputError(f"unknown environment {env!r}; valid environments are {sorted(ENVS)!r}")
-    if env == "roundabout":
-        raise InvalidInputError("the roundabout's agents move: its traces come from whole episodes, "
-                                "derrt.traces.collect_episode_traces(n_maps, agents=...)")
+    if env in KINDS:
+        raise InvalidInputError(KINDS[env].collected_by)
     return _collect(env, env, {}, n, split, samples, seed, n_jobs, progress)
 
 
@@ -173,22 +222,25 @@ def _collect(env, name: str, source: dict, n: int, split: str, samples: int, see
 
     paths, seeds = [], []
     next_seed, attempts = seed, 0
-    bar = tqdm(total=n, desc=f"traces {name}/{split}", disable=not progress)
-    while len(paths) < n:
-        batch = list(range(next_seed, next_seed + max(n - len(paths), 1)))
-        next_seed += len(batch)
-        attempts += len(batch)
-        if attempts > 20 * n:
-            raise InvalidInputError(f"only {len(paths)} of {attempts} {name} instances were solved "
-                                    f"with {samples} samples; raise samples")
-        results = Parallel(n_jobs=n_jobs)(delayed(_one_trace)(env, split, s, samples) for s in batch)
-        for s, p in zip(batch, results):
-            if p is not None and len(paths) < n:
-                paths.append(p)
-                seeds.append(s)
-                bar.update(1)
-    bar.close()
-    step = _scenarios(name, source)(split, seeds[0]).step_size
+    # closed on the way out too, so an interrupt leaves the bar's line finished
+    with tqdm(total=n, desc=f"traces {name}/{split}", unit="trace", disable=not progress) as bar:
+        while len(paths) < n:
+            batch = list(range(next_seed, next_seed + max(n - len(paths), 1)))
+            next_seed += len(batch)
+            attempts += len(batch)
+            if attempts > 20 * n:
+                raise InvalidInputError(f"only {len(paths)} of {attempts} {name} instances were solved "
+                                        f"with {samples} samples; raise samples (derrt train --samples)")
+            # a generator, in order: the bar moves as traces arrive, not once per batch
+            results = Parallel(n_jobs=n_jobs, return_as="generator")(
+                delayed(_one_trace)(env, split, s, samples) for s in batch)
+            with _stopping(results):
+                for p, s in zip(results, batch):   # `results` first, so zip reads it to its end
+                    if p is not None and len(paths) < n:
+                        paths.append(p)
+                        seeds.append(s)
+                        bar.update(1)
+    step = (ENVS[env] if isinstance(env, str) else env)(split, seeds[0]).step_size
     return TraceSet(name, split, paths, seeds, float(step), {"samples": samples, "attempts": attempts},
                     source=source)
 
@@ -243,26 +295,26 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
 
     paths, seeds, n_agents, t0s = [], [], [], []
     next_seed, maps, attempts = seed, 0, 0
-    bar = tqdm(total=n_maps, desc=f"episodes roundabout/{split}", disable=not progress)
-    while maps < n_maps:
-        batch = list(range(next_seed, next_seed + max(n_maps - maps, 2)))
-        next_seed += len(batch)
-        attempts += len(batch)
-        if attempts > 20 * n_maps:
-            raise InvalidInputError(f"only {maps} of {attempts} roundabout episodes succeeded")
-        results = Parallel(n_jobs=n_jobs)(
-            delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon,
-                                     foresight) for s in batch)
-        for s, cut in zip(batch, results):
-            if cut and maps < n_maps:
-                maps += 1
-                bar.update(1)
-                for t0, trace in cut:
-                    paths.append(trace)
-                    seeds.append(s)
-                    n_agents.append(agents[s % len(agents)])
-                    t0s.append(t0)
-    bar.close()
+    with tqdm(total=n_maps, desc=f"episodes roundabout/{split}", unit="episode", disable=not progress) as bar:
+        while maps < n_maps:
+            batch = list(range(next_seed, next_seed + max(n_maps - maps, 2)))
+            next_seed += len(batch)
+            attempts += len(batch)
+            if attempts > 20 * n_maps:
+                raise InvalidInputError(f"only {maps} of {attempts} roundabout episodes succeeded")
+            results = Parallel(n_jobs=n_jobs, return_as="generator")(
+                delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon,
+                                         foresight) for s in batch)
+            with _stopping(results):
+                for cut, s in zip(results, batch):
+                    if cut and maps < n_maps:
+                        maps += 1
+                        bar.update(1)
+                        for t0, trace in cut:
+                            paths.append(trace)
+                            seeds.append(s)
+                            n_agents.append(agents[s % len(agents)])
+                            t0s.append(t0)
     meta = {"samples_per_step": samples_per_step, "attempts": attempts, "maps": maps, "foresight": foresight}
     return TraceSet("roundabout", split, paths, seeds, float(STEP_SIZE), meta,
                     columns={"n_agents": n_agents, "t0": t0s})

@@ -20,6 +20,16 @@ from shapely.geometry import MultiPolygon
 from .exceptions import InvalidInputError
 from .problem import PlanResult, Problem
 
+#: Resolution of the pictures ``plot`` writes (dots per inch), also the figure's own, so the
+#: figure's display coordinates are the written image's pixels.
+DPI = 150
+OBSTACLE_COLOR = "#555555"
+#: Obstacles' outline, light and drawn over the tree and the path: a channel narrower than the
+#: path line still shows as two bright walls with the path between them.
+OUTLINE_COLOR = "#e0e0e0"
+PATH_COLOR = "#d62728"
+TREE_COLOR = "#4a90d9"
+
 
 def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | None = None, *,
          ax=None, show_tree: bool = True, title: str | None = None):
@@ -42,11 +52,12 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
         if show_tree and len(t) > 1:
             child = np.flatnonzero(t.parents >= 0)
             segs = np.stack([t.nodes[t.parents[child]], t.nodes[child]], axis=1)
-            ax.add_collection(LineCollection(segs, colors="#4a90d9", linewidths=0.4, alpha=0.6))
+            ax.add_collection(LineCollection(segs, colors=TREE_COLOR, linewidths=0.4, alpha=0.6, zorder=2))
         if len(result.path):
             style = "-" if result.solved else "--"
             detail = f", cost {result.cost:.2f}" if result.solved else ""
-            ax.plot(result.path[:, 0], result.path[:, 1], style, color="#d62728", lw=2.2,
+            # thinner than a narrow passage where it can be, a little see-through where it cannot
+            ax.plot(result.path[:, 0], result.path[:, 1], style, color=PATH_COLOR, lw=1.4, alpha=0.9, zorder=3,
                     label=f"path ({result.status.value}{detail})")
         ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
         if title is None:
@@ -57,20 +68,20 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
     if own:
         fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=DPI)
     return fig
 
 
 def new_figure(problem: Problem, width: float = 7.0) -> Figure:
     """A figure on an Agg canvas, shaped like the problem's world."""
     ratio = problem.world.extent[1] / problem.world.extent[0]
-    fig = Figure(figsize=(width, width * ratio + 0.3))
+    fig = Figure(figsize=(width, width * ratio + 0.3), dpi=DPI)
     FigureCanvasAgg(fig)
     return fig
 
 
 def draw_world(ax, problem: Problem) -> None:
-    """Bounds, obstacles (holes kept), start, goal region."""
+    """Bounds, obstacles (holes kept, outlined above everything but the markers), start, goal region."""
     w = problem.world
     (x0, x1), (y0, y1) = w.bounds
     ax.set_xlim(x0, x1)
@@ -79,11 +90,13 @@ def draw_world(ax, problem: Problem) -> None:
     polys = []
     for g in w.obstacles:
         polys.extend(g.geoms if isinstance(g, MultiPolygon) else [g])
-    for poly in polys:
-        ax.add_patch(PathPatch(_polygon_path(poly), facecolor="#555555", edgecolor="#222222", lw=0.5))
-    ax.add_patch(Circle(problem.goal, max(problem.goal_radius, 0.3), color="#2ca02c", alpha=0.35))
-    ax.plot(*problem.start, "o", color="#1f77b4", ms=7, label="start")
-    ax.plot(*problem.goal, "*", color="#2ca02c", ms=11, label="goal")
+    for poly in polys:   # the fill without an edge: an edge would narrow a passage
+        outline = _polygon_path(poly)
+        ax.add_patch(PathPatch(outline, facecolor=OBSTACLE_COLOR, edgecolor="none", zorder=1))
+        ax.add_patch(PathPatch(outline, facecolor="none", edgecolor=OUTLINE_COLOR, lw=0.6, zorder=4))
+    ax.add_patch(Circle(problem.goal, max(problem.goal_radius, 0.3), color="#2ca02c", alpha=0.35, zorder=1.5))
+    ax.plot(*problem.start, "o", color="#1f77b4", ms=7, label="start", zorder=5)
+    ax.plot(*problem.goal, "*", color="#2ca02c", ms=11, label="goal", zorder=5)
 
 
 def _polygon_path(poly) -> MplPath:

@@ -352,3 +352,18 @@ def test_planning_runs_with_blas_on_one_thread_and_leaves_it_as_it_was():
     derrt.plan(problem, steer=steer, max_samples=100, seed=0)
     assert steer.blas_threads and set(steer.blas_threads) == {1}
     assert blas() == before
+
+
+def test_progress_is_reported_after_every_chunk_and_never_changes_the_plan():
+    from derrt.envs import demo
+
+    problem = demo("channel").problem
+    seen = []
+    r = derrt.plan(problem, max_samples=1000, seed=4, progress=lambda n, c: seen.append((n, c)))
+    again = derrt.plan(problem, max_samples=1000, seed=4)
+    assert [n for n, _ in seen] == list(range(64, 1000, 64)) + [1000]
+    costs = [c for _, c in seen]
+    assert costs == sorted(costs, reverse=True) and costs[-1] == r.cost == again.cost
+    assert np.array_equal(r.tree.nodes, again.tree.nodes)
+    with pytest.raises(derrt.InvalidTypeError, match="progress must be a callable"):
+        derrt.plan(problem, max_samples=10, progress=3)

@@ -107,3 +107,65 @@ def test_landmark_observations_do_not_depend_on_the_passage_pose():
         scale = p.world.diagonal / world.diagonal        # positions are over the map's diagonal
         np.testing.assert_allclose(got[:, [0, 1, 3]], ref[:, [0, 1, 3]], atol=1e-9)
         np.testing.assert_allclose(got[:, [2, 4, 5]], ref[:, [2, 4, 5]] * scale, atol=1e-9)
+
+
+def test_meta_survives_a_round_trip_and_old_files_without_it_still_load(tmp_path):
+    meta = {"samples": np.int64(2500), "attempts": 7, "note": "x"}
+    traces = TraceSet("narrow_passage", "train", [np.zeros((3, 2)), np.ones((2, 2))], [4, 9], 6.0, meta,
+                      columns={"t0": [0, 5]})
+    traces.save(tmp_path / "t.npz")
+    back = TraceSet.load(tmp_path / "t.npz")
+    assert back.meta == {"samples": 2500, "attempts": 7, "note": "x"} and back.columns == {"t0": [0, 5]}
+    x, lengths = traces.concatenated()
+    np.savez_compressed(tmp_path / "old.npz", format=1, env="narrow_passage", split="train", points=x,
+                        lengths=lengths, seeds=np.array([4, 9]), step_size=6.0)   # as saved before meta
+    old = TraceSet.load(tmp_path / "old.npz")
+    assert old.meta == {} and old.source == {} and old.seeds == [4, 9]
+    with pytest.raises(TypeError, match="meta values must be JSON data"):
+        TraceSet("narrow_passage", "train", [np.zeros((1, 2))], [0], 6.0, {"bad": object()}).save(tmp_path / "b")
+
+
+def test_the_progress_bar_moves_as_traces_arrive(monkeypatch):
+    """Each trace counts on the bar when it arrives, not when its whole batch is done."""
+    import tqdm.auto
+
+    from derrt import traces as module
+
+    events = []
+
+    def one_trace(env, split, seed, samples):
+        events.append(("trace", seed))
+        return None if seed == 1 else np.zeros((2, 2))          # instance 1 goes unsolved
+
+    class Bar:
+        def __init__(self, total, **kwargs):
+            self.total = total
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            events.append(("closed",))
+
+        def update(self, n):
+            events.append(("update", n))
+
+    monkeypatch.setattr(module, "_one_trace", one_trace)
+    monkeypatch.setattr(tqdm.auto, "tqdm", Bar)
+    traces = collect_traces("narrow_passage", 3, samples=10, n_jobs=1)
+    assert traces.seeds == [0, 2, 3]
+    assert events == [("trace", 0), ("update", 1), ("trace", 1), ("trace", 2), ("update", 1),
+                      ("trace", 3), ("update", 1), ("closed",)]
+
+
+def test_trace_kinds_rebuild_their_problems_by_asking_the_registry(monkeypatch):
+    from derrt import traces as module
+
+    problem = derrt.Problem(derrt.World([(0, 10), (0, 10)]), (1, 1), (9, 9))
+    monkeypatch.setitem(module.KINDS, "custom", module.TraceKind(lambda t, i: problem, "custom traces: by hand"))
+    assert TraceSet("custom", "train", [np.zeros((1, 2))], [0], 1.0).problem(0) is problem
+    monkeypatch.setitem(derrt.envs.ENVS, "custom", lambda split, seed: None)
+    with pytest.raises(derrt.InvalidInputError, match="custom traces: by hand"):
+        collect_traces("custom", 1)
+    with pytest.raises(derrt.InvalidInputError, match="collect_episode_traces"):
+        collect_traces("roundabout", 1)

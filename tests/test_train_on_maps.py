@@ -114,15 +114,17 @@ def quick_recipe(monkeypatch):
 
 
 def test_train_on_maps_from_python_and_the_cli(site, tmp_path, quick_recipe, capsys):
+    # resolution=1: the ROS map's 0.5-unit cells read as one unit each, the cells the model works in
     model, traces = training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, samples=1500,
-                                   n_jobs=1, progress=False, distance=(10.0, 40.0))
+                                   n_jobs=1, progress=False, distance=(10.0, 40.0), resolution=1.0)
     assert traces.env == "maps" and len(traces) == 3
     loaded = derrt.models.load(tmp_path / "m.npz")
     assert loaded.steering_ == training.recipe_steering("occupancy_gru", model)
+    assert loaded.recipe_ == model.recipe_ == "occupancy_gru"
     r = derrt.plan(traces.problem(0), model=loaded, max_samples=300, seed=0)
     assert r.stats.samples == 300
     assert cli(["train", "occupancy_gru", "--maps", str(site), "--out", str(tmp_path / "c.npz"), "--traces", "3",
-                "--samples", "1500", "--jobs", "1", "--distance", "10", "40",
+                "--samples", "1500", "--jobs", "1", "--distance", "10", "40", "--resolution", "1",
                 "--save-traces", str(tmp_path / "t.npz")]) == 0
     assert "on 3 map files" in capsys.readouterr().out
     # the saved traces train again without collecting
@@ -130,11 +132,23 @@ def test_train_on_maps_from_python_and_the_cli(site, tmp_path, quick_recipe, cap
     assert again.step_size_ == 4.0
 
 
+def test_maps_at_another_cell_size_than_the_model_watches_are_refused_with_the_fix(site, tmp_path, capsys):
+    # site.yaml says 0.5 units per cell; occupancy_gru's patches are one unit per cell
+    says = r"site.yaml has 0.5 units per cell.*resolution=1 \(CLI: --resolution 1"
+    with pytest.raises(InvalidInputError, match=says):
+        training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, samples=1500, n_jobs=1,
+                       progress=False, distance=(5.0, 12.0))
+    assert not (tmp_path / "m.npz").exists()
+    assert cli(["train", "occupancy_gru", "--maps", str(site), "--out", str(tmp_path / "c.npz"),
+                "--distance", "5", "12"]) == 2
+    assert "--resolution 1" in capsys.readouterr().err
+
+
 def test_train_on_maps_errors(site, tmp_path, capsys):
     with pytest.raises(InvalidInputError, match="narrow_passage_gru cannot train on map files.*occupancy_gru"):
         training.train("narrow_passage_gru", tmp_path / "m.npz", maps=site)
-    with pytest.raises(InvalidInputError, match="needs out="):
-        training.train("occupancy_gru", maps=site)
+    assert cli(["train", "occupancy_gru", "--maps", str(site)]) == 2
+    assert "occupancy_gru on your own maps needs --out FILE" in capsys.readouterr().err
     with pytest.raises(InvalidInputError, match="pass maps too"):
         training.train("occupancy_gru", tmp_path / "m.npz", resolution=0.5)
     with pytest.raises(InvalidInputError, match="pass maps too"):
@@ -157,3 +171,24 @@ def test_the_readme_commands_plan_with_the_shipped_model_on_a_movingai_and_a_ros
     assert cli(["plan", "--world", str(site / "site.yaml"), "--resolution", "1", "--origin", "0", "0",
                 "--start", "3.5", "3.5", "--goal", "28.5", "27.5", "--model", "occupancy_gru",
                 "--samples", "400"]) == 0
+
+
+def test_train_writes_nothing_unless_told_where_and_the_cli_saves_in_the_current_folder(
+        site, tmp_path, quick_recipe, capsys, monkeypatch):
+    shipped = training.shipped_path("occupancy_gru")
+    before = shipped.stat().st_mtime_ns, shipped.read_bytes()
+    traces = collect_traces(MapQueries(site, distance=(10.0, 40.0)), 2, samples=1500, n_jobs=1, progress=False)
+    traces.save(tmp_path / "t.npz")
+    model, _ = training.train("occupancy_gru", traces_in=tmp_path / "t.npz", progress=False)
+    assert model.steering_ == training.recipe_steering("occupancy_gru", model)
+    monkeypatch.chdir(tmp_path)
+    assert cli(["train", "occupancy_gru", "--from-traces", "t.npz"]) == 0
+    assert "wrote occupancy_gru.npz" in capsys.readouterr().out
+    assert isinstance(derrt.models.load(tmp_path / "occupancy_gru.npz"), type(model))
+    assert (shipped.stat().st_mtime_ns, shipped.read_bytes()) == before      # the package is untouched
+    assert shipped.parent.name == "pretrained" and shipped.name == "occupancy_gru.npz"
+
+
+def test_recipes_say_how_their_traces_are_collected():
+    assert all(training.RECIPES[n].collect is not None for n in ("roundabout_gru", "roundabout_hmm"))
+    assert all(r.collect is None for n, r in training.RECIPES.items() if not n.startswith("roundabout"))

@@ -1,7 +1,9 @@
 """How each shipped model is trained: one recipe per name, run by ``derrt train NAME``.
 
 A recipe collects traces from RRT* on the environment's *training* split only and
-fits the model on them; the result is what ``derrt.models.pretrained(NAME)`` loads.
+fits the model on them, rebuilding what ``derrt.models.pretrained(NAME)`` loads. :func:`train`
+saves it where ``out`` says: the shipped file is replaced only when ``out`` names it
+(:func:`shipped_path`).
 For the roundabout the traces are what the robot drove in successful episodes of
 a teacher that replans with RRT* knowing the agents' next 6 moves
 (:func:`derrt.traces.collect_episode_traces`); ``n_traces`` counts those episodes
@@ -10,6 +12,7 @@ a teacher that replans with RRT* knowing the agents' next 6 moves
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,7 +71,7 @@ def _roundabout_gru():
 def _roundabout_hmm():
     from .multiagent import AgentsHMMSteering
 
-    return AgentsHMMSteering(3, seed=0)
+    return AgentsHMMSteering(n_states=3, seed=0)
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,24 @@ class Recipe:
     #: whether ``train(..., maps=DIR)`` may retrain it on a user's map files (a model
     #: that sees only the occupancy raster and the way to the goal)
     maps: bool = False
+    #: how its traces are collected, ``(n, samples, n_jobs, progress) -> TraceSet``; None: RRT* on
+    #: ``env``'s training instances (:func:`derrt.traces.collect_traces`)
+    collect: Callable[[int, int, int, bool], TraceSet] | None = None
+
+    def traces(self, n: int, samples: int, n_jobs: int, progress: bool) -> TraceSet:
+        """The recipe's training traces, collected afresh."""
+        if self.collect is not None:
+            return self.collect(n, samples, n_jobs, progress)
+        return collect_traces(self.env, n, split="train", samples=samples, seed=0, n_jobs=n_jobs,
+                              progress=progress)
+
+
+def _episode_traces(n: int, samples: int, n_jobs: int, progress: bool) -> TraceSet:
+    """Roundabout traces: what a teacher drove in ``n`` successful episodes (``samples`` per replanning)."""
+    from ..traces import collect_episode_traces
+
+    return collect_episode_traces(n, agents=(1, 2, 3, 4), split="train", samples_per_step=samples,
+                                  every=ROUNDABOUT_EVERY, seed=0, n_jobs=n_jobs, progress=progress)
 
 
 RECIPES = {
@@ -121,11 +142,11 @@ RECIPES = {
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
                              "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)",
                              _roundabout_gru, {"k": 10, "classic_weight": 0.2, "mode": "candidates"},
-                             "python benchmarks/roundabout.py --sweep gru"),
+                             "python benchmarks/roundabout.py --sweep gru", collect=_episode_traces),
     "roundabout_hmm": Recipe("roundabout", 200, 100,
                              "per-agent 3-state HMM, Agents observer, the same traces", _roundabout_hmm,
                              {"k": 40, "classic_weight": 0.2, "mode": "candidates"},
-                             "python benchmarks/roundabout.py --sweep hmm"),
+                             "python benchmarks/roundabout.py --sweep hmm", collect=_episode_traces),
 }
 
 #: Time steps between two traces cut from one roundabout episode (about 3 per episode, as the paper's
@@ -142,7 +163,11 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
           samples: int | None = None, n_jobs: int = -1, progress: bool = True, traces_out=None,
           traces_in=None, maps=None, resolution: float | None = None,
           distance: tuple[float, float] | None = None):
-    """Retrain the shipped model ``name`` from scratch; save it to ``out`` (default: in the package).
+    """Retrain the shipped model ``name`` from scratch; save it to ``out`` if given.
+
+    Returns ``(model, traces)``. Nothing is written unless ``out`` says where: the
+    shipped file inside the package changes only when ``out`` names it
+    (``derrt/models/pretrained/NAME.npz``).
 
     ``traces_in`` reuses a trace file saved by an earlier run (``traces_out``) instead
     of collecting the traces again; it must come from the recipe's environment's
@@ -154,8 +179,7 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     (:class:`~derrt.envs.map_files.MapQueries`, ``n_traces`` of them, the recipe's
     count by default; start and goal ``distance`` world units apart, the recipe's
     generator's range by default), the recipe's step and carried settings. Only recipes whose
-    model reads nothing but the map take ``maps``, and ``out`` is then required:
-    the shipped file stays the shipped model.
+    model reads nothing but the map take ``maps``.
     """
     if name not in RECIPES:
         raise InvalidInputError(f"no training recipe {name!r}; recipes are {sorted(RECIPES)!r}")
@@ -167,9 +191,6 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
                                     f"recipes that can: {trainable!r}")
         if maps is None:
             raise InvalidInputError("resolution and distance apply to training on map files: pass maps too")
-        if out is None:
-            raise InvalidInputError(f"training {name} on your own maps needs out=: where to save the model "
-                                    "(the shipped file stays the shipped model)")
     if traces_in is not None:
         traces = TraceSet.load(traces_in)
         allowed = [(r.env, "train")] + ([("maps", "train")] if r.maps else [])
@@ -183,17 +204,11 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
         # the procedural maps' step, goal radius and query range (the maps recipes train on them)
         queries = MapQueries(maps, resolution=resolution, step_size=STEP_SIZE, goal_radius=GOAL_RADIUS,
                              distance=distance or DISTANCE)
+        _check_cells(name, r.build().observer, queries)
         traces = collect_traces(queries, n_traces or r.n_traces, split="train", samples=samples or r.samples,
                                 seed=0, n_jobs=n_jobs, progress=progress)
-    elif r.env == "roundabout":
-        from ..traces import collect_episode_traces
-
-        traces = collect_episode_traces(n_traces or r.n_traces, agents=(1, 2, 3, 4), split="train",
-                                        samples_per_step=samples or r.samples, every=ROUNDABOUT_EVERY,
-                                        seed=0, n_jobs=n_jobs, progress=progress)
     else:
-        traces = collect_traces(r.env, n_traces or r.n_traces, split="train", samples=samples or r.samples,
-                                seed=0, n_jobs=n_jobs, progress=progress)
+        traces = r.traces(n_traces or r.n_traces, samples or r.samples, n_jobs, progress)
     if traces_out:
         traces.save(traces_out)
     model = r.build()
@@ -201,7 +216,28 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
         model.progress = progress
     model.fit(traces)
     model.steering_ = recipe_steering(name, model)
-    if out is None:
-        out = Path(__file__).resolve().parent / "pretrained" / f"{name}.npz"
-    model.save(out)
+    model.recipe_ = name
+    if out is not None:
+        model.save(out)
     return model, traces
+
+
+def _check_cells(name: str, observer, queries) -> None:
+    """Refuse maps drawn at another cell size than the raster the recipe's model watches: its
+    steps and patches are learnt in those cells, and planning with it there is refused too."""
+    from ..observers import RasterObserver
+
+    if not isinstance(observer, RasterObserver):
+        return
+    res = observer.resolution
+    for path in queries.paths:
+        cell = queries.world(path).cell_size
+        if cell is not None and not math.isclose(cell, res, rel_tol=1e-9):
+            raise InvalidInputError(f"{path} has {cell:g} units per cell, and {name} watches the map at {res:g} "
+                                    f"per cell: train with resolution={res:g} (CLI: --resolution {res:g}) to "
+                                    "work in the map's cells")
+
+
+def shipped_path(name: str) -> Path:
+    """Where the package keeps the shipped model ``name`` (what ``out`` names to replace it)."""
+    return Path(__file__).resolve().parent / "pretrained" / f"{name}.npz"

@@ -1,0 +1,269 @@
+"""The real ``derrt`` command, run in a subprocess: its flags, messages, exit codes and signals."""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import derrt
+from derrt.cli import EXIT_NO_SOLUTION, _parser
+from derrt.models.training import RECIPES, shipped_path
+
+COMMAND = [sys.executable, "-m", "derrt.cli"]
+
+
+def derrt_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([*COMMAND, *args], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def fails(run: subprocess.CompletedProcess, *phrases: str) -> None:
+    """A clean error: exit status 2, one ``derrt: error:`` line naming every phrase, no traceback."""
+    assert run.returncode == 2, (run.stdout, run.stderr)
+    assert run.stderr.startswith("derrt: error: ") and "Traceback" not in run.stderr, run.stderr
+    for phrase in phrases:
+        assert phrase in run.stderr, (phrase, run.stderr)
+
+
+# -- --time-limit -----------------------------------------------------------------------------------------
+
+
+def test_time_limit_stops_a_long_plan():
+    run = derrt_cli("plan", "--world", "channel", "--samples", "10000000", "--time-limit", "0.4")
+    assert run.returncode in (0, EXIT_NO_SOLUTION), run.stderr
+    stats = dict(re.findall(r"(\w+)=([^ ]+)", run.stdout))
+    assert 0 < int(stats["samples"]) < 10_000_000
+    assert float(stats["time"][:-1]) + float(stats["setup_time"][:-1]) < 0.4 + 0.2
+
+
+@pytest.mark.parametrize("value", ["0", "-1", "nan"])
+def test_time_limit_must_be_positive(value):
+    fails(derrt_cli("plan", "--world", "empty", "--time-limit", value), "--time-limit must be")
+
+
+# -- messages name flags ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("flag, value, message", [
+    ("--samples", "-5", "--samples must be >= 1, got -5"),
+    ("--k", "0", "--k must be >= 1, got 0"),
+    ("--goal-bias", "2", "--goal-bias must be in [0, 1], got 2"),
+    ("--classic-weight", "-0.1", "--classic-weight must be in [0, 1], got -0.1"),
+    ("--step-size", "-1", "--step-size must be > 0, got -1"),
+    ("--goal-radius", "-2", "--goal-radius must be >= 0, got -2"),
+    ("--robot-radius", "-0.5", "--robot-radius must be >= 0, got -0.5"),
+    ("--seed", "-3", "--seed must be >= 0, got -3"),
+])
+def test_bad_flag_values_are_named_by_their_flag(flag, value, message):
+    run = derrt_cli("plan", "--world", "empty", "--model", "narrow_passage_gru", flag, value)
+    fails(run, message)
+    assert "max_samples" not in run.stderr and "status=" not in run.stdout   # refused before planning
+
+
+@pytest.mark.parametrize("args, message", [
+    (["occupancy_gru", "--maps", "somewhere"], "occupancy_gru on your own maps needs --out FILE"),
+    (["narrow_passage_hmm", "--traces", "0"], "--traces must be >= 1, got 0"),
+    (["narrow_passage_hmm", "--jobs", "0"], "--jobs must be >= 1, or negative"),
+    (["occupancy_gru", "--maps", "x", "--out", "m.npz", "--distance", "50", "10"],
+     "--distance LOW HIGH needs LOW < HIGH"),
+])
+def test_train_names_its_flags(args, message):
+    fails(derrt_cli("train", *args), message)
+
+
+@pytest.mark.parametrize("world, phrases", [
+    ("nonsense", ["--world 'nonsense'", "channel, empty, forest, maze", "ENV:SPLIT:SEED", "narrow_passage",
+                  "train", ".json", ".map", ".yaml", ".png"]),
+    ("missing.json", ["--world missing.json: no such file"]),
+])
+def test_an_unknown_world_lists_what_a_world_can_be(world, phrases):
+    fails(derrt_cli("plan", "--world", world), *phrases)
+
+
+# -- --out is checked before planning ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("out, phrase", [("missing/x.png", "does not exist"),
+                                         ("file.txt/x.png", "is a file, not a folder"),
+                                         ("x.txt", "cannot draw a '.txt' file; use .png"),
+                                         (".", "is a folder")])
+def test_plan_checks_out_before_planning(tmp_path, out, phrase):
+    (tmp_path / "file.txt").write_text("")
+    run = derrt_cli("plan", "--world", "empty", "--samples", "10", "--out", out, cwd=tmp_path)
+    fails(run, f"--out {out}", phrase)
+    assert run.stdout == ""
+
+
+@pytest.mark.parametrize("flag", ["--out", "--save-traces"])
+def test_train_checks_its_outputs_before_training(tmp_path, flag):
+    fails(derrt_cli("train", "narrow_passage_hmm", flag, str(tmp_path / "missing" / "m.npz")), flag,
+          "does not exist")
+
+
+# -- start or goal in collision; no solution -----------------------------------------------------------
+
+
+@pytest.mark.parametrize("args, phrases", [
+    (["--start", "30", "5"], ["the start (30, 5) is inside an obstacle"]),
+    (["--goal", "30", "25"], ["the goal (30, 25) is inside an obstacle"]),
+    # free, but the robot's disc would touch the wall at x = 20
+    (["--goal", "19.5", "25", "--robot-radius", "1"],
+     ["the goal (19.5, 25) is within the robot radius 1 of an obstacle", "--robot-radius"]),
+])
+def test_a_start_or_goal_in_collision_is_an_error_saying_which_and_where(args, phrases):
+    run = derrt_cli("plan", "--world", "channel", *args)
+    fails(run, *phrases)
+    assert "status=INVALID_" in run.stdout
+
+
+def test_a_plan_without_a_solution_exits_3_and_still_draws(tmp_path):
+    out = tmp_path / "p.png"
+    run = derrt_cli("plan", "--world", "channel", "--samples", "20", "--out", str(out))
+    assert run.returncode == EXIT_NO_SOLUTION == 3
+    assert "status=APPROXIMATE" in run.stdout and out.stat().st_size > 0
+    assert "no path reached the goal in 20 samples" in run.stderr and "Traceback" not in run.stderr
+
+
+def test_a_solved_plan_exits_0_quietly():
+    run = derrt_cli("plan", "--world", "empty", "--samples", "200")
+    assert run.returncode == 0 and "status=EXACT" in run.stdout and run.stderr == ""
+
+
+# -- model files --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["junk.npz", "notes.txt", "foreign.npz"])
+def test_a_file_that_is_not_a_model_says_so(tmp_path, name):
+    (tmp_path / "junk.npz").write_bytes(np.random.default_rng(0).bytes(3000))
+    (tmp_path / "notes.txt").write_text("not a model\n")
+    np.savez(tmp_path / "foreign.npz", weights=np.zeros(3))
+    run = derrt_cli("plan", "--world", "channel", "--model", name, cwd=tmp_path)
+    fails(run, f"--model {name} is not a derrt model file")
+    assert "allow_pickle" not in run.stderr and "pickle.load" not in run.stderr
+
+
+# -- derrt train writes where it is told ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def saved_traces(tmp_path_factory) -> Path:
+    traces = derrt.collect_traces("narrow_passage", 3, samples=1500, n_jobs=1, progress=False)
+    path = tmp_path_factory.mktemp("traces") / "t.npz"
+    traces.save(path)
+    return path
+
+
+def test_train_saves_in_the_current_folder_not_in_the_package(tmp_path, saved_traces):
+    shipped = shipped_path("narrow_passage_hmm")
+    before = hashlib.sha256(shipped.read_bytes()).hexdigest()
+    run = derrt_cli("train", "narrow_passage_hmm", "--from-traces", str(saved_traces), cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "trained narrow_passage_hmm on 3 traces" in run.stdout and "wrote narrow_passage_hmm.npz" in run.stdout
+    assert derrt.models.load(tmp_path / "narrow_passage_hmm.npz").steering_.k == 80
+    assert hashlib.sha256(shipped.read_bytes()).hexdigest() == before
+
+
+# -- help ---------------------------------------------------------------------------------------------------
+
+
+def test_every_flag_has_help_and_train_help_lists_the_recipes():
+    commands = next(a for a in _parser()._actions if a.dest == "command").choices
+    for name, sub in commands.items():
+        for action in sub._actions:
+            assert action.help, f"derrt {name} {action.option_strings or action.dest} has no help"
+    run = derrt_cli("train", "--help")
+    assert run.returncode == 0
+    for name, recipe in RECIPES.items():
+        assert re.search(rf"^  {name} +{re.escape(recipe.description[:20])}", run.stdout, re.M), name
+    assert "exit status:" in run.stdout and "130" in run.stdout
+    plan_help = derrt_cli("plan", "--help").stdout
+    assert "--time-limit SECONDS" in plan_help and "--goal-bias" in plan_help and "  3 " in plan_help
+
+
+# -- Ctrl-C and SIGTERM -----------------------------------------------------------------------------------
+
+
+def children(pid: int) -> set[int]:
+    """The live descendants of process ``pid`` (psutil if installed, else /proc)."""
+    try:
+        import psutil
+    except ImportError:
+        psutil = None
+    if psutil is not None:
+        try:
+            return {c.pid for c in psutil.Process(pid).children(recursive=True)}
+        except psutil.NoSuchProcess:
+            return set()
+    parents = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parents[int(stat.parent.name)] = int(fields[1])
+    found, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        kids = {c for c, pp in parents.items() if pp == p}
+        found |= kids
+        todo.extend(kids)
+    return found
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` still runs (a zombie has exited; an orphan's may wait for a reaper here)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+def start(*args: str, cwd: Path | None = None) -> subprocess.Popen:
+    return subprocess.Popen([*COMMAND, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=cwd)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not hasattr(signal, "SIGINT") or sys.platform == "win32", reason="POSIX signals")
+def test_ctrl_c_stops_a_plan_with_one_line():
+    proc = start("plan", "--world", "empty", "--samples", "100000000")
+    line = proc.stderr.readline()            # the progress line: it is planning
+    # it is planning, and says how far it is: samples so far and the best cost
+    found = re.match(r"derrt: planning, \d+ s so far, ([\d,]+) of 100,000,000 samples, best cost ([\d.]+)", line)
+    assert found and int(found[1].replace(",", "")) > 0 and float(found[2]) > 0, line
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and err == "derrt: interrupted\n" and out == ""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="lists processes through /proc")
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"),
+                                             (signal.SIGTERM, 143, "terminated")])
+def test_stopping_train_stops_its_worker_processes(tmp_path, sig, code, word):
+    proc = start("train", "narrow_passage_hmm", "--traces", "50", "--samples", "10000", "--jobs", "2",
+                 "--out", str(tmp_path / "m.npz"), cwd=tmp_path)
+    deadline = time.monotonic() + 60
+    while len(children(proc.pid)) < 2 and time.monotonic() < deadline:   # the pool's workers are up
+        time.sleep(0.1)
+    time.sleep(0.5)                          # and working
+    workers = children(proc.pid)
+    assert len(workers) >= 2 and proc.poll() is None
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and err.rstrip().endswith(f"derrt: {word}"), err
+    assert not (tmp_path / "m.npz").exists()
+    deadline = time.monotonic() + 10
+    while any(alive(p) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in workers if alive(p)]
+
