@@ -179,7 +179,7 @@ def training_traces(path: Path | None):
             raise SystemExit(f"{path} holds {traces.env}/{traces.split} traces, not narrow_passage/train")
         return traces
     r = RECIPES["narrow_passage_hmm"]
-    traces = collect_traces(r.env, r.n_traces, split="train", samples=r.samples, seed=0)
+    traces = collect_traces(r.env, r.n_traces, split="train", max_samples=r.max_samples, seed=0)
     if path is not None:
         traces.save(path)
     return traces

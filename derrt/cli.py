@@ -417,7 +417,7 @@ def _train(args: argparse.Namespace) -> int:
         _check_out("--save-traces", args.save_traces)
     t0 = time.perf_counter()
     with scale_out(args.scheduler):
-        model, traces = train(args.name, out, n_traces=args.traces, samples=args.samples,
+        model, traces = train(args.name, out, n_traces=args.traces, max_samples=args.samples,
                               n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces,
                               maps=args.maps, resolution=args.resolution,
                               distance=None if args.distance is None else tuple(args.distance))

@@ -141,8 +141,8 @@ class TraceKind:
 KINDS = {
     "roundabout": TraceKind(_snapshot_problem,
                             "the roundabout's agents move: its traces come from whole episodes, "
-                            "derrt.traces.collect_episode_traces(n_maps, agents=...)"),
-    "maps": TraceKind(_map_problem, "traces on map files come from collect_traces(MapQueries(folder), n)"),
+                            "derrt.traces.collect_episode_traces(n_episodes, agents=...)"),
+    "maps": TraceKind(_map_problem, "traces on map files come from collect_traces(MapQueries(folder), n_traces)"),
 }
 
 
@@ -183,9 +183,9 @@ def _stopping(results) -> Iterator[None]:
             results.close()
 
 
-def _one_trace(env, split: str, seed: int, samples: int) -> np.ndarray | None:
+def _one_trace(env, split: str, seed: int, max_samples: int) -> np.ndarray | None:
     scenario = (ENVS[env] if isinstance(env, str) else env)(split, seed)
-    result = plan(scenario.problem, max_samples=samples, step_size=scenario.step_size, seed=seed)
+    result = plan(scenario.problem, max_samples=max_samples, step_size=scenario.step_size, seed=seed)
     if not result.solved:
         return None
     p = scenario.problem
@@ -193,9 +193,10 @@ def _one_trace(env, split: str, seed: int, samples: int) -> np.ndarray | None:
     return resample_path(result.path, scenario.step_size, checker.motion_valid)
 
 
-def collect_traces(env, n: int, split: str = "train", samples: int = 10_000, seed: int = 0,
+def collect_traces(env, n_traces: int, split: str = "train", max_samples: int = 10_000, seed: int = 0,
                    n_jobs: int = -1, progress: bool = True) -> TraceSet:
-    """Plan instances ``seed, seed + 1, ...`` of ``env`` until ``n`` are solved; keep their paths.
+    """Plan instances ``seed, seed + 1, ...`` of ``env`` until ``n_traces`` are solved; keep their
+    paths (each planned with RRT* for ``max_samples`` iterations).
 
     ``env`` names a built-in generator (``derrt.envs.ENVS``) or is a
     :class:`~derrt.envs.map_files.MapQueries` over a user's map files (the traces'
@@ -204,18 +205,18 @@ def collect_traces(env, n: int, split: str = "train", samples: int = 10_000, see
     from .envs.map_files import MapQueries
 
     if isinstance(env, MapQueries):
-        return _collect(env, "maps", env.to_dict(), n, split, samples, seed, n_jobs, progress)
+        return _collect(env, "maps", env.to_dict(), n_traces, split, max_samples, seed, n_jobs, progress)
     if not isinstance(env, str) or env not in ENVS:
         raise InvalidInputError(f"unknown environment {env!r}; valid environments are {sorted(ENVS)!r}")
     if env in KINDS:
         raise InvalidInputError(KINDS[env].collected_by)
-    return _collect(env, env, {}, n, split, samples, seed, n_jobs, progress)
+    return _collect(env, env, {}, n_traces, split, max_samples, seed, n_jobs, progress)
 
 
-def _collect(env, name: str, source: dict, n: int, split: str, samples: int, seed: int, n_jobs: int,
+def _collect(env, name: str, source: dict, n: int, split: str, max_samples: int, seed: int, n_jobs: int,
              progress: bool) -> TraceSet:
-    _validate.integer("n", n, minimum=1)
-    _validate.integer("samples", samples, minimum=1)
+    _validate.integer("n_traces", n, minimum=1)
+    _validate.integer("max_samples", max_samples, minimum=1)
     _validate.integer("seed", seed, minimum=0)
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
@@ -230,10 +231,10 @@ def _collect(env, name: str, source: dict, n: int, split: str, samples: int, see
             attempts += len(batch)
             if attempts > 20 * n:
                 raise InvalidInputError(f"only {len(paths)} of {attempts} {name} instances were solved "
-                                        f"with {samples} samples; raise samples (derrt train --samples)")
+                                        f"with {max_samples} samples; raise max_samples (derrt train --samples)")
             # a generator, in order: the bar moves as traces arrive, not once per batch
             results = Parallel(n_jobs=n_jobs, return_as="generator")(
-                delayed(_one_trace)(env, split, s, samples) for s in batch)
+                delayed(_one_trace)(env, split, s, max_samples) for s in batch)
             with _stopping(results):
                 for p, s in zip(results, batch):   # `results` first, so zip reads it to its end
                     if p is not None and len(paths) < n:
@@ -241,7 +242,7 @@ def _collect(env, name: str, source: dict, n: int, split: str, samples: int, see
                         seeds.append(s)
                         bar.update(1)
     step = (ENVS[env] if isinstance(env, str) else env)(split, seeds[0]).step_size
-    return TraceSet(name, split, paths, seeds, float(step), {"samples": samples, "attempts": attempts},
+    return TraceSet(name, split, paths, seeds, float(step), {"max_samples": max_samples, "attempts": attempts},
                     source=source)
 
 
@@ -266,13 +267,13 @@ def _episode_traces(n_agents: int, split: str, seed: int, samples_per_step: int,
     return out
 
 
-def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train", samples_per_step: int = 100,
+def collect_episode_traces(n_episodes: int, agents=(1, 2, 3, 4), split: str = "train", samples_per_step: int = 100,
                            every: int = 10, horizon: int = 8, foresight: int = 6, seed: int = 0,
                            n_jobs: int = -1, progress: bool = True) -> TraceSet:
     """Training traces among moving agents: what the robot did in successful teacher episodes.
 
     Runs :func:`derrt.simulate` on the roundabout's ``split`` instances ``seed, seed + 1,
-    ...`` -- instance i with ``agents[i % len(agents)]`` agents -- until ``n_maps``
+    ...`` -- instance i with ``agents[i % len(agents)]`` agents -- until ``n_episodes``
     episodes succeed. The teacher replans with RRT* (``samples_per_step``) among the
     agents' next ``foresight`` steps (:class:`derrt.agents.ForesightPlanner`;
     ``foresight=0``: the plain snapshot, like the RRT* baseline). From each
@@ -282,8 +283,9 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
     moves that turned out collision-free among the agents' real motion, observed the
     way a replanning robot observes them.
     """
-    for name, v, low in (("n_maps", n_maps, 1), ("samples_per_step", samples_per_step, 1), ("every", every, 1),
-                         ("horizon", horizon, 2), ("foresight", foresight, 0), ("seed", seed, 0)):
+    checks = (("n_episodes", n_episodes, 1), ("samples_per_step", samples_per_step, 1), ("every", every, 1),
+              ("horizon", horizon, 2), ("foresight", foresight, 0), ("seed", seed, 0))
+    for name, v, low in checks:
         _validate.integer(name, v, minimum=low)
     agents = [_validate.integer("agents", a, minimum=0) for a in agents]
     if not agents:
@@ -294,27 +296,28 @@ def collect_episode_traces(n_maps: int, agents=(1, 2, 3, 4), split: str = "train
     from .envs.roundabout import STEP_SIZE
 
     paths, seeds, n_agents, t0s = [], [], [], []
-    next_seed, maps, attempts = seed, 0, 0
-    with tqdm(total=n_maps, desc=f"episodes roundabout/{split}", unit="episode", disable=not progress) as bar:
-        while maps < n_maps:
-            batch = list(range(next_seed, next_seed + max(n_maps - maps, 2)))
+    next_seed, episodes, attempts = seed, 0, 0
+    with tqdm(total=n_episodes, desc=f"episodes roundabout/{split}", unit="episode", disable=not progress) as bar:
+        while episodes < n_episodes:
+            batch = list(range(next_seed, next_seed + max(n_episodes - episodes, 2)))
             next_seed += len(batch)
             attempts += len(batch)
-            if attempts > 20 * n_maps:
-                raise InvalidInputError(f"only {maps} of {attempts} roundabout episodes succeeded")
+            if attempts > 20 * n_episodes:
+                raise InvalidInputError(f"only {episodes} of {attempts} roundabout episodes succeeded")
             results = Parallel(n_jobs=n_jobs, return_as="generator")(
                 delayed(_episode_traces)(agents[s % len(agents)], split, s, samples_per_step, every, horizon,
                                          foresight) for s in batch)
             with _stopping(results):
                 for cut, s in zip(results, batch):
-                    if cut and maps < n_maps:
-                        maps += 1
+                    if cut and episodes < n_episodes:
+                        episodes += 1
                         bar.update(1)
                         for t0, trace in cut:
                             paths.append(trace)
                             seeds.append(s)
                             n_agents.append(agents[s % len(agents)])
                             t0s.append(t0)
-    meta = {"samples_per_step": samples_per_step, "attempts": attempts, "maps": maps, "foresight": foresight}
+    meta = {"samples_per_step": samples_per_step, "attempts": attempts, "episodes": episodes,
+            "foresight": foresight}
     return TraceSet("roundabout", split, paths, seeds, float(STEP_SIZE), meta,
                     columns={"n_agents": n_agents, "t0": t0s})

@@ -154,7 +154,7 @@ def test_a_file_that_is_not_a_model_says_so(tmp_path, name):
 
 @pytest.fixture(scope="module")
 def saved_traces(tmp_path_factory) -> Path:
-    traces = derrt.collect_traces("narrow_passage", 3, samples=1500, n_jobs=1, progress=False)
+    traces = derrt.collect_traces("narrow_passage", 3, max_samples=1500, n_jobs=1, progress=False)
     path = tmp_path_factory.mktemp("traces") / "t.npz"
     traces.save(path)
     return path

@@ -21,7 +21,7 @@ from .helpers import assert_tree_consistent, assert_valid_solution, segments_cle
 
 @pytest.fixture(scope="module")
 def traces():
-    return collect_traces("narrow_passage", 6, samples=2500, n_jobs=1, progress=False)
+    return collect_traces("narrow_passage", 6, max_samples=2500, n_jobs=1, progress=False)
 
 
 @pytest.fixture(scope="module")

@@ -63,7 +63,7 @@ def test_a_model_fitted_by_hand_has_no_recipe_and_a_bad_one_is_refused(tmp_path)
     from derrt.envs import narrow_passage
     from derrt.models import HMMSteering
 
-    traces = derrt.collect_traces("narrow_passage", 4, samples=1500, n_jobs=1)
+    traces = derrt.collect_traces("narrow_passage", 4, max_samples=1500, n_jobs=1)
     model = HMMSteering(n_states=2, n_iter=5).fit(traces)
     model.save(tmp_path / "m.npz")
     assert load(tmp_path / "m.npz").recipe_ is None

@@ -17,7 +17,7 @@ from .helpers import assert_tree_consistent, segments_clear_exact, state_from_ro
 
 @pytest.fixture(scope="module")
 def traces():
-    return collect_traces("narrow_passage", 6, samples=2500, n_jobs=1, progress=False)
+    return collect_traces("narrow_passage", 6, max_samples=2500, n_jobs=1, progress=False)
 
 
 @pytest.fixture(scope="module")

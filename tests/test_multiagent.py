@@ -204,7 +204,7 @@ def test_shipped_roundabout_models_load_and_drive_an_episode():
 
 # -- traces -----------------------------------------------------------------------------------------------------
 def test_roundabout_traces_come_from_successful_episodes_and_round_trip(traces, tmp_path):
-    assert traces.env == "roundabout" and traces.split == "train" and traces.meta["maps"] == 6
+    assert traces.env == "roundabout" and traces.split == "train" and traces.meta["episodes"] == 6
     assert set(traces.columns["n_agents"]) <= {1, 3}
     for i, path in enumerate(traces.paths):
         steps = np.linalg.norm(np.diff(path, axis=0), axis=1)

@@ -38,7 +38,7 @@ def test_resampled_paths_keep_step_length_and_validity(seed, step):
 
 
 def test_collect_save_load_round_trip(tmp_path):
-    traces = collect_traces("narrow_passage", 3, samples=2500, n_jobs=1, progress=False)
+    traces = collect_traces("narrow_passage", 3, max_samples=2500, n_jobs=1, progress=False)
     assert len(traces) == 3 and traces.step_size == 6.0
     for i, path in enumerate(traces.paths):
         p = traces.problem(i)
@@ -67,7 +67,7 @@ def test_bad_trace_files_and_arguments(tmp_path):
         TraceSet.load(tmp_path / "foreign.npz")
     with pytest.raises(derrt.InvalidInputError, match="unknown environment 'moon'"):
         collect_traces("moon", 1)
-    with pytest.raises(derrt.InvalidInputError, match="n must be >= 1"):
+    with pytest.raises(derrt.InvalidInputError, match="n_traces must be >= 1"):
         collect_traces("narrow_passage", 0)
 
 
@@ -152,7 +152,7 @@ def test_the_progress_bar_moves_as_traces_arrive(monkeypatch):
 
     monkeypatch.setattr(module, "_one_trace", one_trace)
     monkeypatch.setattr(tqdm.auto, "tqdm", Bar)
-    traces = collect_traces("narrow_passage", 3, samples=10, n_jobs=1)
+    traces = collect_traces("narrow_passage", 3, max_samples=10, n_jobs=1)
     assert traces.seeds == [0, 2, 3]
     assert events == [("trace", 0), ("update", 1), ("trace", 1), ("trace", 2), ("update", 1),
                       ("trace", 3), ("update", 1), ("closed",)]

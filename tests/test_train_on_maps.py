@@ -89,7 +89,7 @@ def test_bad_folders_files_and_ranges(tmp_path, site, capsys):
 
 def test_traces_on_maps_rebuild_their_problems_after_a_round_trip(site, tmp_path):
     q = MapQueries(site, distance=(10.0, 40.0))
-    traces = collect_traces(q, 4, samples=1500, n_jobs=1, progress=False)
+    traces = collect_traces(q, 4, max_samples=1500, n_jobs=1, progress=False)
     assert traces.env == "maps" and traces.source == q.to_dict() and traces.step_size == 4.0
     traces.save(tmp_path / "t.npz")
     back = TraceSet.load(tmp_path / "t.npz")
@@ -115,7 +115,7 @@ def quick_recipe(monkeypatch):
 
 def test_train_on_maps_from_python_and_the_cli(site, tmp_path, quick_recipe, capsys):
     # resolution=1: the ROS map's 0.5-unit cells read as one unit each, the cells the model works in
-    model, traces = training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, samples=1500,
+    model, traces = training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, max_samples=1500,
                                    n_jobs=1, progress=False, distance=(10.0, 40.0), resolution=1.0)
     assert traces.env == "maps" and len(traces) == 3
     loaded = derrt.models.load(tmp_path / "m.npz")
@@ -136,7 +136,7 @@ def test_maps_at_another_cell_size_than_the_model_watches_are_refused_with_the_f
     # site.yaml says 0.5 units per cell; occupancy_gru's patches are one unit per cell
     says = r"site.yaml has 0.5 units per cell.*resolution=1 \(CLI: --resolution 1"
     with pytest.raises(InvalidInputError, match=says):
-        training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, samples=1500, n_jobs=1,
+        training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, max_samples=1500, n_jobs=1,
                        progress=False, distance=(5.0, 12.0))
     assert not (tmp_path / "m.npz").exists()
     assert cli(["train", "occupancy_gru", "--maps", str(site), "--out", str(tmp_path / "c.npz"),
@@ -177,7 +177,7 @@ def test_train_writes_nothing_unless_told_where_and_the_cli_saves_in_the_current
         site, tmp_path, quick_recipe, capsys, monkeypatch):
     shipped = training.shipped_path("occupancy_gru")
     before = shipped.stat().st_mtime_ns, shipped.read_bytes()
-    traces = collect_traces(MapQueries(site, distance=(10.0, 40.0)), 2, samples=1500, n_jobs=1, progress=False)
+    traces = collect_traces(MapQueries(site, distance=(10.0, 40.0)), 2, max_samples=1500, n_jobs=1, progress=False)
     traces.save(tmp_path / "t.npz")
     model, _ = training.train("occupancy_gru", traces_in=tmp_path / "t.npz", progress=False)
     assert model.steering_ == training.recipe_steering("occupancy_gru", model)

@@ -7,7 +7,7 @@ saves it where ``out`` says: the shipped file is replaced only when ``out`` name
 For the roundabout the traces are what the robot drove in successful episodes of
 a teacher that replans with RRT* knowing the agents' next 6 moves
 (:func:`derrt.traces.collect_episode_traces`); ``n_traces`` counts those episodes
-(maps) there, and ``samples`` is RRT*'s budget per replanning.
+(maps) there, and ``max_samples`` is RRT*'s budget per replanning.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def _roundabout_hmm():
 class Recipe:
     env: str
     n_traces: int      # the paper: 200 sequences (narrow passage), 1,000 (bug trap)
-    samples: int       # RRT* iterations per training instance (the paper: 10,000)
+    max_samples: int   # RRT* iterations per training instance (the paper: 10,000); roundabout: per step
     description: str
     build: Callable[[], object]
     #: the steering settings the model carries (``model.steering_``), chosen on the val
@@ -88,23 +88,24 @@ class Recipe:
     #: whether ``train(..., maps=DIR)`` may retrain it on a user's map files (a model
     #: that sees only the occupancy raster and the way to the goal)
     maps: bool = False
-    #: how its traces are collected, ``(n, samples, n_jobs, progress) -> TraceSet``; None: RRT* on
+    #: how its traces are collected, ``(n_traces, max_samples, n_jobs, progress) -> TraceSet``; None: RRT* on
     #: ``env``'s training instances (:func:`derrt.traces.collect_traces`)
     collect: Callable[[int, int, int, bool], TraceSet] | None = None
 
-    def traces(self, n: int, samples: int, n_jobs: int, progress: bool) -> TraceSet:
+    def traces(self, n_traces: int, max_samples: int, n_jobs: int, progress: bool) -> TraceSet:
         """The recipe's training traces, collected afresh."""
         if self.collect is not None:
-            return self.collect(n, samples, n_jobs, progress)
-        return collect_traces(self.env, n, split="train", samples=samples, seed=0, n_jobs=n_jobs,
+            return self.collect(n_traces, max_samples, n_jobs, progress)
+        return collect_traces(self.env, n_traces, split="train", max_samples=max_samples, seed=0, n_jobs=n_jobs,
                               progress=progress)
 
 
-def _episode_traces(n: int, samples: int, n_jobs: int, progress: bool) -> TraceSet:
-    """Roundabout traces: what a teacher drove in ``n`` successful episodes (``samples`` per replanning)."""
+def _episode_traces(n_episodes: int, max_samples: int, n_jobs: int, progress: bool) -> TraceSet:
+    """Roundabout traces: what a teacher drove in ``n_episodes`` successful episodes (``max_samples`` per
+    replanning step)."""
     from ..traces import collect_episode_traces
 
-    return collect_episode_traces(n, agents=(1, 2, 3, 4), split="train", samples_per_step=samples,
+    return collect_episode_traces(n_episodes, agents=(1, 2, 3, 4), split="train", samples_per_step=max_samples,
                                   every=ROUNDABOUT_EVERY, seed=0, n_jobs=n_jobs, progress=progress)
 
 
@@ -160,7 +161,7 @@ def recipe_steering(name: str, model) -> SteeringSettings:
 
 
 def train(name: str, out: str | Path | None = None, *, n_traces: int | None = None,
-          samples: int | None = None, n_jobs: int = -1, progress: bool = True, traces_out=None,
+          max_samples: int | None = None, n_jobs: int = -1, progress: bool = True, traces_out=None,
           traces_in=None, maps=None, resolution: float | None = None,
           distance: tuple[float, float] | None = None):
     """Retrain the shipped model ``name`` from scratch; save it to ``out`` if given.
@@ -205,10 +206,11 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
         queries = MapQueries(maps, resolution=resolution, step_size=STEP_SIZE, goal_radius=GOAL_RADIUS,
                              distance=distance or DISTANCE)
         _check_cells(name, r.build().observer, queries)
-        traces = collect_traces(queries, n_traces or r.n_traces, split="train", samples=samples or r.samples,
+        traces = collect_traces(queries, n_traces or r.n_traces, split="train",
+                                max_samples=max_samples or r.max_samples,
                                 seed=0, n_jobs=n_jobs, progress=progress)
     else:
-        traces = r.traces(n_traces or r.n_traces, samples or r.samples, n_jobs, progress)
+        traces = r.traces(n_traces or r.n_traces, max_samples or r.max_samples, n_jobs, progress)
     if traces_out:
         traces.save(traces_out)
     model = r.build()
