@@ -421,7 +421,9 @@ def _train(args: argparse.Namespace) -> int:
                               n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces,
                               maps=args.maps, resolution=args.resolution,
                               distance=None if args.distance is None else tuple(args.distance))
-    if hasattr(model, "monitor_"):
+    from .models import HMMSteering
+
+    if isinstance(model, HMMSteering):   # fitted by EM; the GRUs by gradient steps with early stopping
         hist = model.monitor_.history
         fit = f"EM: {len(hist)} iterations, log-likelihood {hist[-1]:.2f}"
     else:

@@ -214,7 +214,9 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     if traces_out:
         traces.save(traces_out)
     model = r.build()
-    if hasattr(model, "progress"):
+    from .hmm import HMMSteering
+
+    if not isinstance(model, HMMSteering):   # a GRU: its epochs show a bar (EM is quick and quiet)
         model.progress = progress
     model.fit(traces)
     model.steering_ = recipe_steering(name, model)
