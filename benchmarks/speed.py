@@ -55,7 +55,8 @@ def profile_run(n: int = 10_000, top: int = 14) -> str:
     prof.disable()
     out = io.StringIO()
     pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
-    lines = [ln for ln in out.getvalue().splitlines() if ln.strip()]
+    root = str(Path(__file__).resolve().parents[1]) + "/"   # paths relative to the checkout
+    lines = [ln.replace(root, "") for ln in out.getvalue().splitlines() if ln.strip()]
     start = next(i for i, ln in enumerate(lines) if ln.strip().startswith("ncalls"))
     return "\n".join(lines[start:])
 

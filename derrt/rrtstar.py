@@ -25,7 +25,8 @@ from .exceptions import InvalidInputError, InvalidTypeError
 from .informed import InformedSampler
 from .neighbors import IncrementalKDTree
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
-from .steering import Steer, check_mode
+from .seam import check_mode
+from .steering import Steer
 from .tree import SearchTree
 
 #: Default steering range as a fraction of the world's diagonal (OMPL's default range is 0.2x the maximum extent).
@@ -108,8 +109,7 @@ class PlannerConfig:
             check_mode(self.mode)
         _validate.integer("seed", self.seed, minimum=0, allow_none=True)
         _validate.real("time_limit", self.time_limit, minimum=0.0, strict=True, allow_none=True)
-        if not isinstance(self.informed, bool):
-            raise InvalidTypeError(f"informed must be True or False, got {self.informed!r}")
+        _validate.flag("informed", self.informed)
 
 
 def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: float | None = None,

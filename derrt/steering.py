@@ -19,24 +19,22 @@ import numpy as np
 from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
 from .observers import Observer, ProposalObserver, RasterObserver, RowObserver
+from .problem import Problem
 from .seam import (
-    STEER_MODES,
     CandidateObserving,
     CarriesSteering,
     ChainStepping,
     ProposalModel,
     RowScoring,
     SteeringSettings,
-    check_mode,
     default_steering,
     is_sequence_model,
 )
 
 if TYPE_CHECKING:
-    from .problem import Problem
     from .tree import SearchTree
 
-__all__ = ["STEER_MODES", "ModelSteer", "Steer", "check_mode", "steer_point", "steer_points"]
+__all__ = ["ModelSteer", "Steer", "steer_point", "steer_points"]
 
 
 class Steer:
@@ -577,6 +575,9 @@ def _check_problem(model: object, problem: Problem) -> None:
     at another cell size than the raster the model watches (its steps would be learnt in
     other units)."""
     name = type(model).__name__
+    if not isinstance(problem, Problem):
+        raise InvalidTypeError(f"{name} steers from the problem it plans (its observer reads the world): "
+                               f"bind() needs a derrt.Problem, got {problem!r}")
     if problem.dim != 2:
         raise InvalidInputError(f"{name} steers in the plane (2-D candidates and observations), but this "
                                 f"problem has dimension {problem.dim}: plan it without a model")
@@ -587,7 +588,8 @@ def _check_problem(model: object, problem: Problem) -> None:
         raise InvalidInputError(
             f"{name}'s {observer.name} observer watches the map at {res:g} unit{'' if res == 1 else 's'} per "
             f"cell, this map has {world.cell_size:g} units per cell: load it with resolution={res:g} and "
-            f"origin=(0, 0) (CLI: --resolution {res:g} --origin 0 0) to plan in cells")
+            f"origin=(0, 0) (CLI: --resolution {res:g} --origin 0 0) to plan in cells, and give the start, "
+            f"goal and radii in cells too (map units / {world.cell_size:g})")
 
 
 def _draw(cumulative: np.ndarray, u: float) -> int:

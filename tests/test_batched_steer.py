@@ -14,8 +14,8 @@ import derrt
 from derrt.envs import bug_trap, narrow_passage
 from derrt.envs.roundabout import roundabout
 from derrt.models import pretrained
-from derrt.models.base import RowScoring
 from derrt.observers import Agents, Landmarks, LocalPatch, RowObserver
+from derrt.seam import RowScoring
 from derrt.steering import ModelSteer
 
 from .helpers import assert_tree_consistent

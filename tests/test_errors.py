@@ -104,25 +104,26 @@ def test_huge_goal_radius_is_just_a_large_goal():
     assert r.solved and r.cost == 0.0
 
 
-def _flags():
-    """Every boolean flag of the public constructors, given something that is not a bool."""
-    from derrt.models import GRUSteering, HMMSteering
-    from derrt.observers import Landmarks, LocalPatch
+def _models():
+    from derrt import models, observers  # imported when a flag test runs
 
-    return [
-        (lambda: Landmarks(offsets=1), "offsets"),
-        (lambda: LocalPatch(21, goal="yes"), "goal"),
-        (lambda: derrt.ModelSteer(HMMSteering(), argmax=1), "argmax"),
-        (lambda: derrt.ModelSteer(HMMSteering(), batch=None), "batch"),
-        (lambda: GRUSteering(augment="yes"), "augment"),
-        (lambda: GRUSteering(progress=0), "progress"),
-        (lambda: derrt.plan(problem(), informed=1, max_samples=5), "informed"),
-    ]
+    return models, observers
 
 
-@pytest.mark.parametrize("i", range(7))
-def test_a_flag_that_is_not_a_bool_is_a_type_error(i):
-    make, name = _flags()[i]
+#: Every boolean flag of the public API, given something that is not a bool.
+FLAGS = [
+    ("offsets", lambda: _models()[1].Landmarks(offsets=1)),
+    ("goal", lambda: _models()[1].LocalPatch(21, goal="yes")),
+    ("argmax", lambda: derrt.ModelSteer(_models()[0].HMMSteering(), argmax=1)),
+    ("batch", lambda: derrt.ModelSteer(_models()[0].HMMSteering(), batch=None)),
+    ("augment", lambda: _models()[0].GRUSteering(augment="yes")),
+    ("progress", lambda: _models()[0].GRUSteering(progress=0)),
+    ("informed", lambda: derrt.plan(problem(), informed=1, max_samples=5)),
+]
+
+
+@pytest.mark.parametrize("name, make", FLAGS, ids=[name for name, _ in FLAGS])
+def test_a_flag_that_is_not_a_bool_is_a_type_error(name, make):
     with pytest.raises(InvalidTypeError, match=f"{name} must be True or False"):
         make()
 

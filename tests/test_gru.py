@@ -215,7 +215,7 @@ def test_a_cnn_step_on_many_observations_is_a_derrt_error():
 
 
 def test_unfitted_gru_says_so():
-    with pytest.raises(derrt.models.base.NotFittedError, match="not fitted"):
+    with pytest.raises(derrt.NotFittedError, match="not fitted"):
         GRUSteering().initial_state(narrow_passage("test", 0).problem)
 
 

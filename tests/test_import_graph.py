@@ -125,3 +125,40 @@ def test_find_cycle_reports_the_circle():
 def test_no_import_cycle_in_derrt():
     cycle = find_cycle(graph())
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+#: docs/architecture.md's layers, lowest first: a module imports only from its own layer or below.
+LAYERS = [
+    ("base", {"derrt.exceptions", "derrt._validate", "derrt._threads", "derrt._npz", "derrt._version"}),
+    ("geometry", {"derrt.maps", "derrt.world", "derrt.tree", "derrt.problem", "derrt.collision", "derrt.informed",
+                  "derrt.neighbors"}),
+    ("seam", {"derrt.seam", "derrt.observers"}),
+    ("planner", {"derrt.steering", "derrt.rrtstar"}),
+    ("models", {"derrt.models", "derrt.models.base", "derrt.models.files", "derrt.models.io", "derrt.models.hmm",
+                "derrt.models.hmm_math", "derrt.models.gru", "derrt.models.map_codes", "derrt.models.multiagent"}),
+    ("instances", {"derrt.envs", "derrt.envs.splits", "derrt.envs.scenario", "derrt.envs.demo",
+                   "derrt.envs.narrow_passage", "derrt.envs.bug_trap", "derrt.envs.roundabout",
+                   "derrt.envs.occupancy", "derrt.envs.map_files"}),
+    ("agents", {"derrt.agents", "derrt.agents.simulate", "derrt.agents.joint", "derrt.agents.teacher"}),
+    ("learning", {"derrt.traces", "derrt.models.training", "derrt.cluster"}),
+    ("front", {"derrt.cli", "derrt.viz", "derrt"}),
+]
+
+
+def test_every_module_has_a_layer_and_imports_only_from_its_layer_or_below():
+    level = {m: i for i, (_, members) in enumerate(LAYERS) for m in members}
+    edges = graph()
+    assert set(edges) == set(level), f"modules without a layer: {sorted(set(edges) - set(level))}"
+    upward = [f"{a} ({LAYERS[level[a]][0]}) imports {b} ({LAYERS[level[b]][0]})"
+              for a, targets in edges.items() for b in targets if level[b] > level[a]]
+    assert not upward, "imports against the layers: " + "; ".join(sorted(upward))
+
+
+def test_the_splits_live_in_one_module_and_every_generator_takes_them_from_there():
+    for path in (PACKAGE / "envs").glob("*.py"):
+        tree = ast.parse(path.read_text())
+        defined = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+        assert path.name == "splits.py" or "split_rng" not in defined, path
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and {"split_rng", "SPLITS"} & {a.name for a in node.names}:
+                assert node.module == "splits", f"{path.name} imports the splits from {node.module}"

@@ -85,7 +85,7 @@ def test_informed_runs_the_same_until_the_first_solution():
 
 @pytest.mark.slow   # 24 plans of 1500 samples: ~5 s
 def test_informed_paths_are_no_longer_on_average_and_valid():
-    """The issue's check: on the same seeds and budget, never worse on average over instances."""
+    """Informed sampling's promise: on the same seeds and budget, never worse on average over instances."""
     plain, informed = [], []
     for seed in range(12):
         problem = random_problem(seed)

@@ -47,16 +47,6 @@ def test_every_shipped_model_offers_what_its_kind_should(shipped):
         assert isinstance(observer, RasterObserver) == (observer.name == "local_patch"), name
 
 
-def test_the_old_import_paths_still_name_the_seam():
-    from derrt.models import SteeringSettings
-    from derrt.models.base import RowScoring, SequenceModel
-    from derrt.models.base import SteeringSettings as BaseSettings
-    from derrt.steering import STEER_MODES
-
-    assert SteeringSettings is BaseSettings is seam.SteeringSettings
-    assert (RowScoring, SequenceModel, STEER_MODES) == (seam.RowScoring, seam.SequenceModel, seam.STEER_MODES)
-
-
 class MinimalModel:
     """A user's model with only what SequenceModel requires (no settings, rows or proposal):
     it prefers steps along +x and counts the steps taken."""
@@ -138,6 +128,9 @@ def test_a_problem_that_is_not_2d_is_refused_before_planning():
     assert derrt.plan(problem, max_samples=10, seed=0).stats.samples == 10      # without a model it plans
     with pytest.raises(derrt.InvalidInputError, match="this problem has dimension 3"):
         derrt.plan(problem, model=pretrained("narrow_passage_hmm"), max_samples=10)
+    steer = derrt.ModelSteer(pretrained("narrow_passage_hmm"))
+    with pytest.raises(derrt.InvalidTypeError, match="bind\\(\\) needs a derrt.Problem, got None"):
+        steer.bind(derrt.tree.SearchTree(np.zeros(2), capacity=4), 1.0, np.random.default_rng(0), None)
 
 
 def _grid_problem(resolution: float) -> derrt.Problem:
@@ -152,7 +145,8 @@ def test_a_map_at_another_cell_size_than_the_models_is_refused_with_the_fix():
     model = pretrained("occupancy_gru")
     with pytest.raises(derrt.InvalidInputError,
                        match=r"watches the map at 1 unit per cell, this map has 0.05 units per cell: load it "
-                             r"with resolution=1 and origin=\(0, 0\) \(CLI: --resolution 1 --origin 0 0\)"):
+                             r"with resolution=1 and origin=\(0, 0\) \(CLI: --resolution 1 --origin 0 0\) to plan "
+                             r"in cells, and give the start, goal and radii in cells too \(map units / 0.05\)"):
         derrt.plan(_grid_problem(0.05), model=model, max_samples=10)
     assert derrt.plan(_grid_problem(1.0), model=model, max_samples=200, seed=0).stats.samples == 200
     # a polygon world has no cells of its own: the model rasterises it at its own size

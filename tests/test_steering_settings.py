@@ -14,8 +14,8 @@ from derrt.envs import bug_trap, narrow_passage
 from derrt.envs.roundabout import roundabout
 from derrt.exceptions import NotFittedError
 from derrt.models import HMMSteering, hmm_math, load, pretrained
-from derrt.models.base import SteeringSettings
 from derrt.observers import Landmarks
+from derrt.seam import SteeringSettings
 from derrt.steering import ModelSteer, _softmax
 from derrt.tree import SearchTree
 

@@ -100,7 +100,7 @@ def joint_problem(scenario, t: int, x: np.ndarray) -> tuple[JointProblem, JointC
     return problem, JointChecker(world, radii, [(scenario.centre, scenario.obstacle_radius)], exempt)
 
 
-def joint_planner(scenario, t: int, x: np.ndarray, samples: int, seed: int) -> np.ndarray:
+def joint_planner(scenario, t: int, x: np.ndarray, samples_per_step: int, seed: int) -> np.ndarray:
     """A :func:`derrt.simulate` planner: RRT*-joint from x at time t; the robot's part of the plan.
 
     The steering range is the scenario's step times sqrt(1 + n), so a joint step moves
@@ -108,5 +108,5 @@ def joint_planner(scenario, t: int, x: np.ndarray, samples: int, seed: int) -> n
     """
     problem, checker = joint_problem(scenario, t, x)
     step = scenario.step_size * math.sqrt(checker.bodies)
-    result = plan(problem, max_samples=samples, step_size=step, seed=seed, checker=checker)
+    result = plan(problem, max_samples=samples_per_step, step_size=step, seed=seed, checker=checker)
     return result.path[:, :2]

@@ -84,7 +84,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     :class:`derrt.steering.ModelSteer`); without it the robot replans with RRT* at the
     scenario's step size.
     ``planner`` replaces the planning step outright: ``planner(scenario, t, x,
-    samples, seed) -> path`` (an (m, 2) array from x; empty to wait), e.g.
+    samples_per_step, seed) -> path`` (an (m, 2) array from x; empty to wait), e.g.
     :func:`derrt.agents.joint_planner`. ``time_limit_per_step`` (seconds) also stops each
     replanning's loop at that time (``plan(time_limit=...)``), for comparisons at equal
     wall-clock time; the episode is then no longer deterministic. Deterministic for a

@@ -24,7 +24,7 @@ class ForesightPlanner:
     def __init__(self, horizon: int = 6) -> None:
         self.horizon = _validate.integer("horizon", horizon, minimum=1)
 
-    def __call__(self, scenario, t: int, x: np.ndarray, samples: int, seed: int) -> np.ndarray:
+    def __call__(self, scenario, t: int, x: np.ndarray, samples_per_step: int, seed: int) -> np.ndarray:
         from shapely.geometry import LineString
 
         from ..problem import Problem
@@ -36,7 +36,7 @@ class ForesightPlanner:
         world = World(p.world.bounds, list(p.world.obstacles) + capsules)
         for problem in (Problem(world, x, p.goal, goal_radius=p.goal_radius, robot_radius=p.robot_radius),
                         scenario.snapshot(t, x)):
-            result = plan(problem, max_samples=samples, step_size=scenario.step_size, seed=seed)
+            result = plan(problem, max_samples=samples_per_step, step_size=scenario.step_size, seed=seed)
             if result.status not in (Status.INVALID_START, Status.INVALID_GOAL):
                 return result.path
         return np.empty((0, 2))

@@ -32,7 +32,7 @@ from .. import _validate
 from ..exceptions import InvalidInputError
 from ..problem import Problem
 from ..world import World
-from .narrow_passage import split_rng
+from .splits import split_rng
 
 SIZE = 100.0
 ROBOT_RADIUS = 1.0

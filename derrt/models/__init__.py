@@ -8,7 +8,7 @@
 - :func:`load` / :func:`pretrained` -- model files and the models shipped in the package.
 """
 
-from .base import SequenceModel, SteeringSettings
+from ..seam import SequenceModel, SteeringSettings
 from .hmm import HMMSteering
 from .io import load, pretrained
 

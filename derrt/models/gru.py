@@ -39,9 +39,9 @@ import torch
 from torch import nn
 
 from .. import _validate
-from ..exceptions import DerrtError, InvalidInputError
+from ..exceptions import DerrtError, InvalidInputError, NotFittedError
 from ..observers import LocalPatch, Observer, check_observer, refuse_agents
-from .base import NotFittedError, default_steering
+from ..seam import default_steering
 
 #: Bounds of the log standard deviations (in steering ranges): keeps the density finite.
 LOG_SD_RANGE = (-4.0, 1.0)
@@ -139,6 +139,10 @@ class GRUSteering:
     kind = "gru"
     #: The training recipe that made this model (``derrt train NAME``), saved in its file; None: fitted by hand.
     recipe_: str | None = None
+    #: What ``train()`` trained it on (recipe, traces, budget, map files), saved in its file; None: by hand.
+    trained_on_: dict | None = None
+    #: The derrt version that wrote its file (None: not loaded from a file, or written before versions were kept).
+    derrt_version_: str | None = None
 
     def __init__(self, observer: Observer | None = None, *, hidden: int = 32, layers: int = 2,
                  embed: int = 32, epochs: int = 200, batch_size: int = 32, lr: float = 3e-3,

@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate
-from ..exceptions import DerrtError, InvalidInputError
+from ..exceptions import DerrtError, InvalidInputError, NotFittedError
 from ..observers import Landmarks, Observer, check_observer, refuse_agents
+from ..seam import default_steering
 from . import hmm_math
-from .base import NotFittedError, default_steering
 
 
 def _next_state(post: np.ndarray, total: np.ndarray, transition: np.ndarray) -> np.ndarray:
@@ -42,6 +42,10 @@ class HMMSteering:
     kind = "hmm"
     #: The training recipe that made this model (``derrt train NAME``), saved in its file; None: fitted by hand.
     recipe_: str | None = None
+    #: What ``train()`` trained it on (recipe, traces, budget, map files), saved in its file; None: by hand.
+    trained_on_: dict | None = None
+    #: The derrt version that wrote its file (None: not loaded from a file, or written before versions were kept).
+    derrt_version_: str | None = None
 
     def __init__(self, observer: Observer | None = None, *, n_states: int = 3, n_iter: int = 100,
                  tol: float = 1e-3, variance_floor: float = 1e-3, n_init: int = 1, seed: int = 0) -> None:
