@@ -7,17 +7,20 @@ reads the archive's arrays (never a pickle) and says what the file is instead.
 
 from __future__ import annotations
 
+import os
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from .exceptions import InvalidInputError
+from .exceptions import InvalidInputError, InvalidTypeError
 
 
 def read_npz(path: str | Path, what: str) -> dict[str, np.ndarray]:
     """Every array of the ``.npz`` archive at ``path``, or an :class:`InvalidInputError`
     saying why it is not a ``what`` (e.g. "derrt model file")."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise InvalidTypeError(f"the path of a {what} must be a str or os.PathLike, got {type(path).__name__}")
     p = Path(path)
     if not p.exists():
         raise InvalidInputError(f"{path}: no such file")

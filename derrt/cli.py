@@ -24,11 +24,11 @@ from pathlib import Path
 from .envs import DEMOS, ENVS, Roundabout, demo
 from .envs.splits import SPLITS
 from .exceptions import DerrtError, InvalidInputError
-from .maps import SUFFIXES
+from .maps import SUFFIXES, read_world_file
 from .models.training import RECIPES, shipped_path
 from .problem import Problem, Status
 from .rrtstar import plan
-from .world import World, load_world_file
+from .world import World
 
 MAP_SUFFIXES = tuple(x for x in SUFFIXES if x != ".json")
 EXIT_OK, EXIT_ERROR, EXIT_NO_SOLUTION, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 3, 130, 143
@@ -82,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--world", default="forest",
                    help=f"a demo world ({', '.join(sorted(DEMOS))}), a generated instance ENV:SPLIT:SEED "
                         f"(ENV one of {', '.join(sorted(ENVS))}; e.g. narrow_passage:test:3), a JSON world file "
-                        "or a map file (.map, .yaml, .png, .pgm, .ppm; give --start and --goal)")
+                        f"or a map file ({', '.join(MAP_SUFFIXES)}; give --start and --goal)")
     p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), default=None,
                    help="the start (required for a map file; overrides a world's own)")
     p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), default=None,
@@ -105,7 +105,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="DeRRT* steer mode (default: the model's)")
     p.add_argument("--samples", type=int, default=3000, help="planner iterations (default 3000)")
     p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
-                   help="stop after this many seconds, setup included, even before --samples iterations "
+                   help="stop after this many seconds, even before --samples iterations; the planner's setup "
+                        "(collision checker, the model's root state) included, loading the model is not "
                         "(default: no limit)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--step-size", type=float, default=None,
@@ -131,7 +132,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="where to save the model (default ./NAME.npz; required with --maps). The shipped "
                         "model is replaced only if --out names its file inside the package")
     t.add_argument("--maps", default=None,
-                   help="train on your own map files instead (a folder of .map/.yaml/.png/.pgm/.ppm/.json; "
+                   help=f"train on your own map files instead (a folder of {'/'.join(SUFFIXES)}; "
                         "occupancy_gru only; needs --out)")
     t.add_argument("--resolution", type=float, default=None,
                    help="with --maps: world units per map cell (default: 1, or what a ROS YAML says)")
@@ -237,8 +238,11 @@ def _plan(args: argparse.Namespace) -> int:
     else:   # the model's carried step size unless --step-size is given
         model = _load_model(args.model)
         with _Progress(args) as progress:
-            result = plan(problem, model=model, step_size=args.step_size, progress=progress.update, **common,
-                          **settings)
+            try:
+                result = plan(problem, model=model, step_size=args.step_size, progress=progress.update,
+                              **common, **settings)
+            except InvalidInputError as exc:   # a map in other units: the flags that plan in cells
+                raise InvalidInputError(_in_cells(args.model, model, problem) or str(exc)) from None
     s = result.stats
     cost = f"{result.cost:.3f}" if result.solved else "inf"
     print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "
@@ -262,6 +266,23 @@ def _plan(args: argparse.Namespace) -> int:
               + (" or --time-limit" if args.time_limit is not None else ""), file=sys.stderr)
         return EXIT_NO_SOLUTION
     return EXIT_OK
+
+
+def _in_cells(name: str, model, problem: Problem) -> str:
+    """If ``model`` watches a raster at another cell size than the map's, the flags that plan in its
+    cells (``--resolution 1 --origin 0 0``, and every length given in cells); else ""."""
+    from .observers import RasterObserver
+
+    cell = problem.world.cell_size
+    if not isinstance(model.observer, RasterObserver) or cell is None \
+            or math.isclose(cell, model.observer.resolution, rel_tol=1e-9):
+        return ""
+    res = model.observer.resolution
+    origin = "" if not problem.world.low.any() else \
+        f", after subtracting the origin {', '.join(f'{v:g}' for v in problem.world.low)} from --start and --goal"
+    return (f"--model {name} watches the map at {res:g} unit{'' if res == 1 else 's'} per cell and this map has "
+            f"{cell:g} units per cell: add --resolution {res:g} --origin 0 0 to plan in cells, and give --start, "
+            f"--goal (and any --goal-radius/--robot-radius/--step-size) in cells: map units / {cell:g}{origin}")
 
 
 def _in_collision(problem: Problem, status: Status, backend: str) -> str:
@@ -329,16 +350,33 @@ def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
             raise InvalidInputError(f"a map file gives no start and goal: pass {' and '.join(missing)}")
         world = World.load(args.world, resolution=args.resolution,
                            origin=None if args.origin is None else tuple(args.origin))
-        problem = Problem(world, args.start, args.goal)
+        problem = _problem(world, args.start, args.goal)
     elif args.resolution is not None or args.origin is not None:
-        raise InvalidInputError("--resolution and --origin apply to map files (.map, .yaml, .png, .pgm, .ppm)")
+        raise InvalidInputError(f"--resolution and --origin apply to map files ({', '.join(MAP_SUFFIXES)})")
     changes = {"start": args.start, "goal": args.goal, "goal_radius": args.goal_radius,
                "robot_radius": args.robot_radius}
     if any(v is not None for v in changes.values()):
         kept = {k: getattr(problem, k) if v is None else v for k, v in changes.items()}
-        problem = Problem(problem.world, kept.pop("start"), kept.pop("goal"), **kept,
-                          landmarks=problem.landmarks, agents=problem.agents)
+        problem = _problem(problem.world, kept.pop("start"), kept.pop("goal"), **kept,
+                           landmarks=problem.landmarks, agents=problem.agents)
     return problem, step
+
+
+#: The flag that sets each of Problem's arguments.
+PROBLEM_FLAGS = {"start": "--start", "goal": "--goal", "goal_radius": "--goal-radius",
+                 "robot_radius": "--robot-radius"}
+
+
+def _problem(world: World, start, goal, **kwargs) -> Problem:
+    """``Problem(...)``, its errors prefixed by the flag of the argument they name (the library's
+    messages start with it: "start [100.0, 5.0] is outside the world bounds ...")."""
+    try:
+        return Problem(world, start, goal, **kwargs)
+    except InvalidInputError as exc:
+        flag = PROBLEM_FLAGS.get(str(exc).split(" ", 1)[0])
+        if flag is None:
+            raise
+        raise InvalidInputError(f"{flag}: {exc}") from None
 
 
 def _named_world(args: argparse.Namespace) -> tuple[Problem | None, float | None]:
@@ -363,7 +401,7 @@ def _named_world(args: argparse.Namespace) -> tuple[Problem | None, float | None
         return None, None
     if not Path(spec).is_file():
         raise InvalidInputError(_unknown_world(spec))
-    data = load_world_file(spec)
+    data = read_world_file(spec)
     return Problem.from_dict(data), data.get("step_size")
 
 
@@ -372,8 +410,8 @@ def _unknown_world(spec: str) -> str:
         return f"--world {spec}: no such file"
     return (f"--world {spec!r} is no world derrt knows. Give a built-in world ({', '.join(sorted(DEMOS))}); "
             f"a generated instance ENV:SPLIT:SEED (ENV one of {', '.join(sorted(ENVS))}, SPLIT one of "
-            f"{', '.join(SPLITS)}, e.g. narrow_passage:test:3); a JSON world file (.json); or a map file "
-            f"({', '.join(MAP_SUFFIXES)}; with --start and --goal)")
+            f"{', '.join(SPLITS)}, and default for bug_trap; e.g. narrow_passage:test:3); a JSON world file "
+            f"(.json); or a map file ({', '.join(MAP_SUFFIXES)}; with --start and --goal)")
 
 
 def _load_model(spec: str):
@@ -397,6 +435,9 @@ def _train(args: argparse.Namespace) -> int:
     from .cluster import scale_out
     from .models.training import train
 
+    _quiet_resource_tracker()
+    if args.maps is None and (args.resolution is not None or args.distance is not None):
+        raise InvalidInputError("--resolution and --distance apply to --maps")
     _check("--traces", args.traces, 1)
     _check("--samples", args.samples, 1)
     _check("--resolution", args.resolution, 0, strict=True)
@@ -411,16 +452,25 @@ def _train(args: argparse.Namespace) -> int:
     if args.maps is not None and args.out is None:
         raise InvalidInputError(f"training {args.name} on your own maps needs --out FILE: where to save the "
                                 f"model (the shipped {args.name} stays as it is)")
+    if args.maps is not None and not Path(args.maps).exists():
+        raise InvalidInputError(f"--maps {args.maps}: no such folder or file")
     out = Path(args.out if args.out is not None else f"{args.name}.npz")
     _check_out("--out", str(out))
-    if args.save_traces:
-        _check_out("--save-traces", args.save_traces)
+    saved = args.save_traces
+    if saved:
+        saved = saved if saved.endswith(".npz") else saved + ".npz"   # where numpy writes them
+        _check_out("--save-traces", saved)
     t0 = time.perf_counter()
     with scale_out(args.scheduler):
-        model, traces = train(args.name, out, n_traces=args.traces, max_samples=args.samples,
-                              n_jobs=args.jobs, traces_out=args.save_traces, traces_in=args.from_traces,
-                              maps=args.maps, resolution=args.resolution,
-                              distance=None if args.distance is None else tuple(args.distance))
+        try:
+            model, traces = train(args.name, out, n_traces=args.traces, max_samples=args.samples,
+                                  n_jobs=args.jobs, traces_out=saved, traces_in=args.from_traces,
+                                  maps=args.maps, resolution=args.resolution,
+                                  distance=None if args.distance is None else tuple(args.distance))
+        except InvalidInputError as exc:   # the trace file's messages start with its path
+            if args.from_traces is None or not str(exc).startswith(args.from_traces):
+                raise
+            raise InvalidInputError(f"--from-traces {exc}") from None
     from .models import HMMSteering
 
     if isinstance(model, HMMSteering):   # fitted by EM; the GRUs by gradient steps with early stopping
@@ -432,8 +482,7 @@ def _train(args: argparse.Namespace) -> int:
     where = f" on {len(maps)} map files" if maps else ""
     print(f"trained {args.name} on {len(traces)} traces{where} ({sum(len(p) for p in traces.paths)} points) in "
           f"{time.perf_counter() - t0:.1f}s; {fit}")
-    if args.save_traces:
-        saved = args.save_traces if args.save_traces.endswith(".npz") else args.save_traces + ".npz"   # numpy's
+    if saved:
         print(f"saved the traces to {saved}")
     replaced = args.name in RECIPES and out.resolve() == shipped_path(args.name)
     print(f"wrote {out}" + (f" (replacing the shipped {args.name})" if replaced else ""))
@@ -443,6 +492,20 @@ def _train(args: argparse.Namespace) -> int:
 # -- stopping cleanly -------------------------------------------------------------------------------------
 
 
+def _quiet_resource_tracker() -> None:
+    """Keep joblib's resource tracker from warning after an interrupted run.
+
+    The tracker is a process of its own that outlives the workers; when they are killed it
+    tries to remove their shared-memory files, finds them gone already and warns
+    ("resource_tracker: ...: FileNotFoundError"), after derrt's own last line. The warning
+    means nothing to a user, so its processes start with it ignored (they inherit the
+    environment); any other warning still shows."""
+    quiet = "ignore:resource_tracker:UserWarning"
+    current = os.environ.get("PYTHONWARNINGS", "")
+    if quiet not in current.split(","):
+        os.environ["PYTHONWARNINGS"] = f"{current},{quiet}" if current else quiet
+
+
 def _raise_terminated(signum, frame) -> None:
     raise Terminated
 
@@ -450,15 +513,16 @@ def _raise_terminated(signum, frame) -> None:
 def _stopped(what: str, code: int) -> int:
     """After Ctrl-C or SIGTERM: stop the worker processes, say so in one line, exit with ``code``."""
     main_thread = threading.current_thread() is threading.main_thread()
-    if main_thread:   # a second Ctrl-C must not interrupt the clean-up
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if main_thread:   # a second Ctrl-C or SIGTERM must not interrupt the clean-up
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         _stop_workers()
     except Exception as exc:   # best effort: the pool may be half torn down already
         print(f"derrt: could not stop the worker processes: {exc}", file=sys.stderr)
     finally:
         if main_thread:
-            signal.signal(signal.SIGINT, previous)
+            for s, handler in previous.items():
+                signal.signal(s, handler)
     print(f"derrt: {what}", file=sys.stderr)
     return code
 
@@ -472,6 +536,9 @@ def _stop_workers() -> None:
     would start a pool if none exists, so the module's current one is read instead.
     """
     loky = sys.modules.get("joblib.externals.loky.reusable_executor")
+    if loky is not None and not hasattr(loky, "_executor"):   # a joblib that keeps its pool elsewhere
+        print("derrt: warning: cannot find joblib's worker processes to stop them; some may linger",
+              file=sys.stderr)
     executor = getattr(loky, "_executor", None)
     if executor is not None:
         executor.shutdown(wait=True, kill_workers=True)

@@ -29,7 +29,7 @@ from . import _validate
 from ._npz import read_npz
 from .collision import make_checker
 from .envs import ENVS
-from .exceptions import InvalidInputError
+from .exceptions import InvalidInputError, InvalidTypeError
 from .rrtstar import plan
 
 TRACE_FORMAT = 1
@@ -64,10 +64,15 @@ class TraceSet:
 
     def concatenated(self) -> tuple[np.ndarray, np.ndarray]:
         """All points as one (N, 2) array plus ``lengths`` (hmmlearn's convention)."""
+        if not self.paths:
+            raise InvalidInputError("this TraceSet holds no paths: there is nothing to save or fit")
         return np.concatenate(self.paths), np.array([len(p) for p in self.paths])
 
     def problem(self, i: int):
         """The problem trace ``i`` solves, rebuilt from the trace set's instance data."""
+        _validate.integer("i", i)
+        if not -len(self) <= i < len(self):
+            raise InvalidInputError(f"there is no trace {i}: this TraceSet holds {len(self)} traces")
         kind = KINDS.get(self.env)
         if kind is not None:
             return kind.problem(self, i)
@@ -78,7 +83,7 @@ class TraceSet:
         columns = {f"column_{k}": np.asarray(v, dtype=np.int64) for k, v in self.columns.items()}
         np.savez_compressed(path, format=TRACE_FORMAT, env=self.env, split=self.split, points=x,
                             lengths=lengths, seeds=np.asarray(self.seeds), step_size=self.step_size,
-                            source=json.dumps(self.source), meta=json.dumps(self.meta, default=_plain),
+                            source=_json("source", self.source), meta=_json("meta", self.meta),
                             **columns)
 
     @classmethod
@@ -102,11 +107,27 @@ class TraceSet:
             raise InvalidInputError(f"{path} is not a derrt trace file: {exc}") from exc
 
 
-def _plain(value):
-    """JSON for the numpy scalars a ``meta`` dict may hold."""
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"meta values must be JSON data, got {type(value).__name__}")
+def _json(name: str, data: dict) -> str:
+    """``data`` as JSON (numpy scalars as numbers), or an :class:`InvalidTypeError` naming ``name``."""
+    def plain(value):
+        if isinstance(value, np.generic):
+            return value.item()
+        raise InvalidTypeError(f"{name} values must be JSON data, got {type(value).__name__}")
+
+    try:
+        return json.dumps(data, default=plain)
+    except InvalidTypeError:
+        raise
+    except TypeError as exc:   # e.g. a key that is not a string or a number
+        raise InvalidTypeError(f"{name} must be JSON data: {exc}") from None
+
+
+def _n_jobs(value: object) -> int:
+    """joblib's ``n_jobs``, checked: a count of processes, or negative to count back from all cores."""
+    n = _validate.integer("n_jobs", value)
+    if n == 0:
+        raise InvalidInputError("n_jobs must be >= 1, or negative to count back from all cores (-1: all), got 0")
+    return n
 
 
 def _snapshot_problem(traces: TraceSet, i: int):
@@ -218,6 +239,8 @@ def _collect(env, name: str, source: dict, n: int, split: str, max_samples: int,
     _validate.integer("n_traces", n, minimum=1)
     _validate.integer("max_samples", max_samples, minimum=1)
     _validate.integer("seed", seed, minimum=0)
+    _n_jobs(n_jobs)
+    _validate.flag("progress", progress)
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 
@@ -290,6 +313,8 @@ def collect_episode_traces(n_episodes: int, agents=(1, 2, 3, 4), split: str = "t
     agents = [_validate.integer("agents", a, minimum=0) for a in agents]
     if not agents:
         raise InvalidInputError("agents must name at least one agent count")
+    _n_jobs(n_jobs)
+    _validate.flag("progress", progress)
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 

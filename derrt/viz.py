@@ -17,7 +17,8 @@ from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
 from shapely.geometry import MultiPolygon
 
-from .exceptions import InvalidInputError
+from . import _validate
+from .exceptions import InvalidInputError, InvalidTypeError
 from .problem import PlanResult, Problem
 
 #: Resolution of the pictures ``plot`` writes (dots per inch), also the figure's own, so the
@@ -38,6 +39,11 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
     ``path`` is a file to write (PNG, SVG, PDF, by extension). Returns the
     matplotlib ``Figure``.
     """
+    if result is not None and not isinstance(result, PlanResult):
+        raise InvalidTypeError(f"result must be a derrt.PlanResult or None, got {type(result).__name__}")
+    if not isinstance(problem, Problem):
+        raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
+    _validate.flag("show_tree", show_tree)
     if problem.dim != 2:
         raise InvalidInputError(f"plot draws 2D problems; this one has dim {problem.dim}")
     own = ax is None

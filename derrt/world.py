@@ -19,7 +19,7 @@ from shapely.geometry.base import BaseGeometry
 
 from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
-from .maps import GridMap, read_map, read_world_file
+from .maps import GridMap, read_map
 
 
 class World:
@@ -185,9 +185,6 @@ def occupied_rectangles(grid: np.ndarray) -> list[tuple[int, int, int, int]]:
             open_runs.setdefault(run, row)
     return sorted(out)
 
-
-#: Read a JSON world file (also a problem file: start, goal, ...); the reader is :mod:`derrt.maps`'s.
-load_world_file = read_world_file
 
 
 def _check_bounds(bounds: object) -> np.ndarray:

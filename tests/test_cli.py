@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import signal
 import subprocess
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 
 import derrt
+from derrt import cli
 from derrt.cli import EXIT_NO_SOLUTION, _parser
 from derrt.models.training import RECIPES, shipped_path
 
@@ -73,14 +75,33 @@ def test_bad_flag_values_are_named_by_their_flag(flag, value, message):
     (["narrow_passage_hmm", "--jobs", "0"], "--jobs must be >= 1, or negative"),
     (["occupancy_gru", "--maps", "x", "--out", "m.npz", "--distance", "50", "10"],
      "--distance LOW HIGH needs LOW < HIGH"),
+    (["occupancy_gru", "--resolution", "1"], "--resolution and --distance apply to --maps"),
+    (["occupancy_gru", "--distance", "10", "40", "--traces", "0"], "--resolution and --distance apply to --maps"),
+    (["occupancy_gru", "--maps", "nowhere", "--out", "m.npz"], "--maps nowhere: no such folder or file"),
+    (["narrow_passage_hmm", "--from-traces", "missing.npz"], "--from-traces missing.npz: no such file"),
+    (["narrow_passage_hmm", "--from-traces", "notes.txt"], "--from-traces notes.txt is not a derrt trace file"),
 ])
-def test_train_names_its_flags(args, message):
-    fails(derrt_cli("train", *args), message)
+def test_train_names_its_flags(tmp_path, args, message):
+    (tmp_path / "notes.txt").write_text("not traces\n")
+    fails(derrt_cli("train", *args, cwd=tmp_path), message)
+
+
+def test_train_from_traces_of_another_environment_names_the_flag(tmp_path, saved_traces):
+    fails(derrt_cli("train", "bug_trap_gru", "--from-traces", str(saved_traces), cwd=tmp_path),
+          f"--from-traces {saved_traces} holds narrow_passage/train traces; bug_trap_gru trains on bug_trap/train")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--start", "100", "5"], "--start: start [100.0, 5.0] is outside the world bounds"),
+    (["--goal", "5", "-1"], "--goal: goal [5.0, -1.0] is outside the world bounds"),
+])
+def test_a_start_or_goal_outside_the_world_names_its_flag(args, message):
+    fails(derrt_cli("plan", "--world", "channel", *args), message)
 
 
 @pytest.mark.parametrize("world, phrases", [
     ("nonsense", ["--world 'nonsense'", "channel, empty, forest, maze", "ENV:SPLIT:SEED", "narrow_passage",
-                  "train", ".json", ".map", ".yaml", ".png"]),
+                  "train, test, val, and default for bug_trap", ".json", ".map", ".yaml", ".yml", ".png"]),
     ("missing.json", ["--world missing.json: no such file"]),
 ])
 def test_an_unknown_world_lists_what_a_world_can_be(world, phrases):
@@ -105,6 +126,12 @@ def test_plan_checks_out_before_planning(tmp_path, out, phrase):
 def test_train_checks_its_outputs_before_training(tmp_path, flag):
     fails(derrt_cli("train", "narrow_passage_hmm", flag, str(tmp_path / "missing" / "m.npz")), flag,
           "does not exist")
+
+
+def test_save_traces_is_checked_where_numpy_writes_it(tmp_path):
+    (tmp_path / "t.npz").mkdir()             # numpy writes --save-traces t to t.npz: a folder here
+    fails(derrt_cli("train", "narrow_passage_hmm", "--save-traces", "t", cwd=tmp_path),
+          "--save-traces t.npz is a folder")
 
 
 # -- start or goal in collision; no solution -----------------------------------------------------------
@@ -170,7 +197,8 @@ def test_a_map_model_on_a_map_in_metres_is_refused_with_the_flags_that_plan_in_c
                                           "occupied_thresh: 0.65\nfree_thresh: 0.196\nnegate: 0\n")
     where = ["--world", str(tmp_path / "office.yaml"), "--model", "occupancy_gru", "--samples", "200"]
     fails(derrt_cli("plan", *where, "--start", "0.5", "1.5", "--goal", "3.5", "1.5"),
-          "1 unit per cell", "0.05 units per cell", "--resolution 1 --origin 0 0")
+          "1 unit per cell", "0.05 units per cell", "--resolution 1 --origin 0 0",
+          "give --start, --goal (and any --goal-radius/--robot-radius/--step-size) in cells: map units / 0.05")
     run = derrt_cli("plan", *where, "--resolution", "1", "--origin", "0", "0",
                     "--start", "10.5", "30.5", "--goal", "70.5", "30.5")   # the same points, in cells
     assert run.returncode in (0, EXIT_NO_SOLUTION) and "Traceback" not in run.stderr, run.stderr
@@ -201,7 +229,11 @@ def test_every_flag_has_help_and_train_help_lists_the_recipes():
         assert re.search(rf"^  {name} +{re.escape(recipe.description[:20])}", run.stdout, re.M), name
     assert "exit status:" in run.stdout and "130" in run.stdout
     plan_help = derrt_cli("plan", "--help").stdout
-    assert "--time-limit SECONDS" in plan_help and "--goal-bias" in plan_help and "  3 " in plan_help
+    assert "--time-limit SECONDS" in plan_help and "  3 " in plan_help
+    goal_bias = re.search(r"^  --goal-bias GOAL_BIAS\s+(.*?)\n  -", plan_help, re.M | re.S)
+    assert goal_bias and "goal" in goal_bias[1] and "default 0.05" in " ".join(goal_bias[1].split()), plan_help
+    time_limit = " ".join(re.search(r"--time-limit SECONDS\s+(.*?)\n  -", plan_help, re.S)[1].split())
+    assert "loading the model is not" in time_limit, time_limit
 
 
 # -- Ctrl-C and SIGTERM -----------------------------------------------------------------------------------
@@ -243,9 +275,9 @@ def alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
-def start(*args: str, cwd: Path | None = None) -> subprocess.Popen:
+def start(*args: str, cwd: Path | None = None, **popen) -> subprocess.Popen:
     return subprocess.Popen([*COMMAND, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=cwd)
+                            cwd=cwd, **popen)
 
 
 @pytest.mark.slow
@@ -261,26 +293,73 @@ def test_ctrl_c_stops_a_plan_with_one_line():
     assert proc.returncode == 130 and err == "derrt: interrupted\n" and out == ""
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="lists processes through /proc")
-@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"),
-                                             (signal.SIGTERM, 143, "terminated")])
-def test_stopping_train_stops_its_worker_processes(tmp_path, sig, code, word):
+def training_with_workers(tmp_path: Path, **popen) -> tuple[subprocess.Popen, set[int]]:
+    """A ``derrt train`` collecting traces in two worker processes, and those processes, once working."""
     proc = start("train", "narrow_passage_hmm", "--traces", "50", "--samples", "10000", "--jobs", "2",
-                 "--out", str(tmp_path / "m.npz"), cwd=tmp_path)
+                 "--out", str(tmp_path / "m.npz"), cwd=tmp_path, **popen)
     deadline = time.monotonic() + 60
     while len(children(proc.pid)) < 2 and time.monotonic() < deadline:   # the pool's workers are up
         time.sleep(0.1)
     time.sleep(0.5)                          # and working
     workers = children(proc.pid)
     assert len(workers) >= 2 and proc.poll() is None
-    proc.send_signal(sig)
+    return proc, workers
+
+
+def stopped_cleanly(proc: subprocess.Popen, workers: set[int], tmp_path: Path, code: int, word: str) -> None:
+    """Exit ``code``, one ``derrt:`` line saying ``word`` and no traceback, no model written, no worker left."""
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
     assert "Traceback" not in err and err.rstrip().endswith(f"derrt: {word}"), err
+    assert [line for line in err.splitlines() if line.startswith("derrt:")] == [f"derrt: {word}"], err
     assert not (tmp_path / "m.npz").exists()
     deadline = time.monotonic() + 10
     while any(alive(p) for p in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not [p for p in workers if alive(p)]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="lists processes through /proc")
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"),
+                                             (signal.SIGTERM, 143, "terminated")])
+def test_stopping_train_stops_its_worker_processes(tmp_path, sig, code, word):
+    proc, workers = training_with_workers(tmp_path)
+    proc.send_signal(sig)
+    stopped_cleanly(proc, workers, tmp_path, code, word)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="lists processes through /proc")
+def test_ctrl_c_in_a_terminal_stops_train_and_its_workers(tmp_path):
+    """A terminal's Ctrl-C signals the whole process group: the workers get SIGINT too."""
+    proc, workers = training_with_workers(tmp_path, start_new_session=True)
+    os.killpg(proc.pid, signal.SIGINT)
+    stopped_cleanly(proc, workers, tmp_path, 130, "interrupted")
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGTERM") or sys.platform == "win32", reason="POSIX signals")
+def test_a_second_signal_during_the_clean_up_is_ignored(monkeypatch, capsys):
+    def stop_workers():                      # SIGTERM and Ctrl-C again while the workers are stopped
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+
+    monkeypatch.setattr(cli, "_stop_workers", stop_workers)
+    before = signal.signal(signal.SIGTERM, cli._raise_terminated)
+    ctrl_c = signal.getsignal(signal.SIGINT)
+    try:
+        assert cli._stopped("terminated", 143) == 143
+        assert signal.getsignal(signal.SIGTERM) is cli._raise_terminated       # both restored afterwards
+        assert signal.getsignal(signal.SIGINT) is ctrl_c
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    assert capsys.readouterr().err == "derrt: terminated\n"
+
+
+def test_a_joblib_without_the_pool_it_used_to_keep_is_a_warning(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "joblib.externals.loky.reusable_executor", type(sys)("future_loky"))
+    cli._stop_workers()
+    assert capsys.readouterr().err == ("derrt: warning: cannot find joblib's worker processes to stop them; "
+                                       "some may linger\n")
 

@@ -171,3 +171,16 @@ def test_cli_model_errors(tmp_path, capsys):
     assert "give --model too" in capsys.readouterr().err
     assert main(["plan", "--world", "narrow_passage:test"]) == 2
     assert "ENV:SPLIT:SEED" in capsys.readouterr().err
+
+
+def test_plot_checks_its_arguments_types():
+    problem = demo("empty").problem
+    result = derrt.plan(problem, max_samples=20, seed=0)
+    with pytest.raises(derrt.InvalidTypeError, match="problem must be a derrt.Problem, got int"):
+        derrt.viz.plot(None, 3)
+    with pytest.raises(derrt.InvalidTypeError, match="result must be a derrt.PlanResult or None, got Problem"):
+        derrt.viz.plot(problem, problem)
+    with pytest.raises(derrt.InvalidTypeError, match="show_tree must be True or False, got 1"):
+        derrt.viz.plot(result, problem, show_tree=1)
+    assert len(derrt.viz.plot(result, problem).axes[0].collections) == 1             # the tree
+    assert len(derrt.viz.plot(result, problem, show_tree=False).axes[0].collections) == 0

@@ -119,10 +119,20 @@ FLAGS = [
     ("augment", lambda: _models()[0].GRUSteering(augment="yes")),
     ("progress", lambda: _models()[0].GRUSteering(progress=0)),
     ("informed", lambda: derrt.plan(problem(), informed=1, max_samples=5)),
+    ("progress", lambda: derrt.collect_traces("narrow_passage", 1, progress="yes")),
+    ("progress", lambda: derrt.traces.collect_episode_traces(1, progress=1)),
+    ("progress", lambda: _training().train("narrow_passage_hmm", progress=None)),
+    ("show_tree", lambda: derrt.viz.plot(derrt.plan(problem(), max_samples=5), problem(), show_tree="no")),
 ]
 
 
-@pytest.mark.parametrize("name, make", FLAGS, ids=[name for name, _ in FLAGS])
+def _training():
+    from derrt.models import training
+
+    return training
+
+
+@pytest.mark.parametrize("name, make", FLAGS, ids=[f"{i}-{name}" for i, (name, _) in enumerate(FLAGS)])
 def test_a_flag_that_is_not_a_bool_is_a_type_error(name, make):
     with pytest.raises(InvalidTypeError, match=f"{name} must be True or False"):
         make()

@@ -134,7 +134,7 @@ LAYERS = [
                   "derrt.neighbors"}),
     ("seam", {"derrt.seam", "derrt.observers"}),
     ("planner", {"derrt.steering", "derrt.rrtstar"}),
-    ("models", {"derrt.models", "derrt.models.base", "derrt.models.files", "derrt.models.io", "derrt.models.hmm",
+    ("models", {"derrt.models", "derrt.models.files", "derrt.models.io", "derrt.models.hmm",
                 "derrt.models.hmm_math", "derrt.models.gru", "derrt.models.map_codes", "derrt.models.multiagent"}),
     ("instances", {"derrt.envs", "derrt.envs.splits", "derrt.envs.scenario", "derrt.envs.demo",
                    "derrt.envs.narrow_passage", "derrt.envs.bug_trap", "derrt.envs.roundabout",

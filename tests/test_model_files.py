@@ -10,7 +10,7 @@ import pytest
 
 import derrt
 from derrt.models import load, pretrained
-from derrt.models.base import MODEL_FORMAT
+from derrt.models.files import MODEL_FORMAT
 
 
 def _pickled_archive(path):
@@ -57,6 +57,37 @@ def test_a_model_file_records_its_format_recipe_and_version_and_a_saved_copy_loa
         header = json.loads(str(f["derrt_header"]))
     assert header["format"] == MODEL_FORMAT and header["derrt_version"] == derrt.__version__
     assert header["recipe"] == "narrow_passage_hmm"
+    assert again.derrt_version_ == derrt.__version__
+    assert model.trained_on_ is None and header["trained_on"] is None   # shipped before it was recorded
+
+
+def test_a_model_records_what_train_trained_it_on_and_a_bad_record_is_refused(tmp_path):
+    from derrt.models.training import train
+
+    traces = derrt.collect_traces("narrow_passage", 3, max_samples=1500, n_jobs=1, progress=False)
+    traces.save(tmp_path / "t.npz")
+    model, _ = train("narrow_passage_hmm", tmp_path / "m.npz", traces_in=tmp_path / "t.npz", progress=False)
+    want = {"recipe": "narrow_passage_hmm", "traces": "narrow_passage", "split": "train", "n_traces": 3,
+            "max_samples": 1500, "maps": None, "from_traces": str(tmp_path / "t.npz")}
+    assert model.trained_on_ == want and load(tmp_path / "m.npz").trained_on_ == want
+    with np.load(tmp_path / "m.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+    header = json.loads(str(arrays.pop("derrt_header")))
+    for bad in ([1, 2], {"maps": {"a": 1}}, {"maps": [[1]]}):
+        with open(tmp_path / "bad.npz", "wb") as f:
+            np.savez(f, derrt_header=np.array(json.dumps(header | {"trained_on": bad})), **arrays)
+        with pytest.raises(derrt.InvalidInputError, match="bad.npz: trained_on must be a dict"):
+            load(tmp_path / "bad.npz")
+    with open(tmp_path / "old.npz", "wb") as f:   # a file from before either was recorded
+        old = {k: v for k, v in header.items() if k not in ("trained_on", "derrt_version")}
+        np.savez(f, derrt_header=np.array(json.dumps(old)), **arrays)
+    assert load(tmp_path / "old.npz").trained_on_ is None and load(tmp_path / "old.npz").derrt_version_ is None
+
+
+@pytest.mark.parametrize("path", [3, None, b"m.npz"])
+def test_a_path_that_is_no_file_name_is_a_type_error(path):
+    with pytest.raises(derrt.InvalidTypeError, match="path of a derrt model file must be a str or os.PathLike"):
+        load(path)
 
 
 def test_a_model_fitted_by_hand_has_no_recipe_and_a_bad_one_is_refused(tmp_path):

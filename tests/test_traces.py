@@ -8,7 +8,7 @@ from shapely.geometry import box
 import derrt
 from derrt.collision import make_checker
 from derrt.observers import Landmarks
-from derrt.traces import TraceSet, collect_traces, resample_path
+from derrt.traces import TraceSet, collect_episode_traces, collect_traces, resample_path
 
 from .helpers import segments_clear_exact
 
@@ -121,8 +121,38 @@ def test_meta_survives_a_round_trip_and_old_files_without_it_still_load(tmp_path
                         lengths=lengths, seeds=np.array([4, 9]), step_size=6.0)   # as saved before meta
     old = TraceSet.load(tmp_path / "old.npz")
     assert old.meta == {} and old.source == {} and old.seeds == [4, 9]
-    with pytest.raises(TypeError, match="meta values must be JSON data"):
+    with pytest.raises(derrt.InvalidTypeError, match="meta values must be JSON data, got object"):
         TraceSet("narrow_passage", "train", [np.zeros((1, 2))], [0], 6.0, {"bad": object()}).save(tmp_path / "b")
+    with pytest.raises(derrt.InvalidTypeError, match="source must be JSON data"):
+        TraceSet("maps", "train", [np.zeros((1, 2))], [0], 6.0, source={(1, 2): 3}).save(tmp_path / "b")
+    assert not list(tmp_path.glob("b*"))
+
+
+def test_an_empty_trace_set_or_a_trace_it_does_not_hold_is_an_input_error(tmp_path):
+    with pytest.raises(derrt.InvalidInputError, match="holds no paths"):
+        TraceSet("narrow_passage", "train", [], [], 6.0).save(tmp_path / "t.npz")
+    traces = TraceSet("narrow_passage", "train", [np.zeros((1, 2))] * 3, [0, 1, 2], 6.0)
+    with pytest.raises(derrt.InvalidInputError, match="there is no trace 99: this TraceSet holds 3 traces"):
+        traces.problem(99)
+    with pytest.raises(derrt.InvalidTypeError, match="i must be an integer"):
+        traces.problem("0")
+    assert traces.problem(-1).start.tolist() == traces.problem(2).start.tolist()
+    with pytest.raises(derrt.InvalidTypeError, match="must be a str or os.PathLike, got int"):
+        TraceSet.load(3)
+
+
+@pytest.mark.parametrize("collect", [lambda **kw: collect_traces("narrow_passage", 1, **kw),
+                                     lambda **kw: collect_episode_traces(1, **kw)])
+@pytest.mark.parametrize("argument, value, error, says", [
+    ("n_jobs", 0, derrt.InvalidInputError, "n_jobs must be >= 1, or negative to count back from all cores"),
+    ("n_jobs", "x", derrt.InvalidTypeError, "n_jobs must be an integer, got 'x'"),
+    ("n_jobs", 1.0, derrt.InvalidTypeError, "n_jobs must be an integer"),
+    ("progress", 1, derrt.InvalidTypeError, "progress must be True or False, got 1"),
+    ("progress", "no", derrt.InvalidTypeError, "progress must be True or False"),
+])
+def test_collecting_checks_n_jobs_and_progress(collect, argument, value, error, says):
+    with pytest.raises(error, match=says):
+        collect(**{argument: value})
 
 
 def test_the_progress_bar_moves_as_traces_arrive(monkeypatch):

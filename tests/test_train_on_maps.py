@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -121,6 +125,9 @@ def test_train_on_maps_from_python_and_the_cli(site, tmp_path, quick_recipe, cap
     loaded = derrt.models.load(tmp_path / "m.npz")
     assert loaded.steering_ == training.recipe_steering("occupancy_gru", model)
     assert loaded.recipe_ == model.recipe_ == "occupancy_gru"
+    assert loaded.trained_on_ == model.trained_on_ == {
+        "recipe": "occupancy_gru", "traces": "maps", "split": "train", "n_traces": 3, "max_samples": 1500,
+        "maps": [str(site / n) for n in ("a.map", "b.png", "site.yaml")], "from_traces": None}
     r = derrt.plan(traces.problem(0), model=loaded, max_samples=300, seed=0)
     assert r.stats.samples == 300
     assert cli(["train", "occupancy_gru", "--maps", str(site), "--out", str(tmp_path / "c.npz"), "--traces", "3",
@@ -134,7 +141,8 @@ def test_train_on_maps_from_python_and_the_cli(site, tmp_path, quick_recipe, cap
 
 def test_maps_at_another_cell_size_than_the_model_watches_are_refused_with_the_fix(site, tmp_path, capsys):
     # site.yaml says 0.5 units per cell; occupancy_gru's patches are one unit per cell
-    says = r"site.yaml has 0.5 units per cell.*resolution=1 \(CLI: --resolution 1"
+    says = (r"site.yaml has 0.5 units per cell.*resolution=1 \(CLI: --resolution 1\).*and distances "
+            r"\(--distance\) in cells: the map's units / 0.5")
     with pytest.raises(InvalidInputError, match=says):
         training.train("occupancy_gru", tmp_path / "m.npz", maps=site, n_traces=3, max_samples=1500, n_jobs=1,
                        progress=False, distance=(5.0, 12.0))
@@ -154,7 +162,9 @@ def test_train_on_maps_errors(site, tmp_path, capsys):
     with pytest.raises(InvalidInputError, match="pass maps too"):
         training.train("occupancy_gru", tmp_path / "m.npz", distance=(1.0, 2.0))
     assert cli(["train", "occupancy_gru", "--maps", str(tmp_path / "nowhere"), "--out", "x.npz"]) == 2
-    assert "no such folder or file" in capsys.readouterr().err
+    assert f"--maps {tmp_path / 'nowhere'}: no such folder or file" in capsys.readouterr().err
+    with pytest.raises(InvalidTypeError, match="progress must be True or False, got 'yes'"):
+        training.train("occupancy_gru", tmp_path / "m.npz", maps=site, progress="yes")
     other = TraceSet("bug_trap", "train", [np.zeros((2, 2))], [0], 4.0)
     other.save(tmp_path / "bt.npz")
     with pytest.raises(InvalidInputError, match="holds bug_trap/train traces; occupancy_gru trains on "
@@ -192,3 +202,16 @@ def test_train_writes_nothing_unless_told_where_and_the_cli_saves_in_the_current
 def test_recipes_say_how_their_traces_are_collected():
     assert all(training.RECIPES[n].collect is not None for n in ("roundabout_gru", "roundabout_hmm"))
     assert all(r.collect is None for n, r in training.RECIPES.items() if not n.startswith("roundabout"))
+
+
+@pytest.mark.slow
+def test_the_cli_trace_bar_counts_each_trace_as_it_arrives(site, tmp_path):
+    """The real ``derrt train --maps``: its bar on stderr shows 0/3, 1/3, 2/3 and 3/3 in turn
+    (TQDM_MININTERVAL=0, read by tqdm's constructor, draws every update however quick)."""
+    run = subprocess.run([sys.executable, "-m", "derrt.cli", "train", "occupancy_gru", "--maps", str(site),
+                          "--out", str(tmp_path / "m.npz"), "--resolution", "1", "--distance", "10", "40",
+                          "--traces", "3", "--samples", "1500", "--jobs", "1"],
+                         capture_output=True, text=True, timeout=300, env=os.environ | {"TQDM_MININTERVAL": "0"})
+    assert run.returncode == 0, run.stderr
+    counts = [int(m[1]) for m in re.finditer(r"traces maps/train:[^\r\n]*?\| (\d)/3 ", run.stderr)]
+    assert [c for i, c in enumerate(counts) if i == 0 or c != counts[i - 1]] == [0, 1, 2, 3], run.stderr

@@ -3,7 +3,8 @@
 Loading checks the whole file (:mod:`derrt.models.files` has the layout) and says what
 is wrong with one that is corrupt, foreign, from another format version or
 inconsistent. A file without steering settings (written before they were saved) gets
-:func:`~derrt.models.base.default_steering`.
+:func:`~derrt.seam.default_steering`; one without ``recipe``, ``trained_on`` or
+``derrt_version`` loads with None for each.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from pathlib import Path
 from .._npz import read_npz
 from ..exceptions import InvalidInputError
 from ..observers import observer_from_config
-from .base import MODEL_FORMAT, SteeringSettings, default_steering
-from .files import HEADER
+from ..seam import SteeringSettings, default_steering
+from .files import HEADER, MODEL_FORMAT
 
 #: Every model kind a file may hold: kind -> (module, class). Modules load on demand
 #: (the GRU kinds import torch).
@@ -61,6 +62,11 @@ def load(path: str | Path):
         if recipe is not None and not isinstance(recipe, str):
             raise InvalidInputError(f"the recipe must be a name, got {recipe!r}")
         model.recipe_ = recipe
+        model.trained_on_ = _trained_on(header.get("trained_on"))
+        version = header.get("derrt_version")
+        if version is not None and not isinstance(version, str):
+            raise InvalidInputError(f"the derrt version must be a string, got {version!r}")
+        model.derrt_version_ = version
     except KeyError as exc:
         raise InvalidInputError(f"{path}: the model file lacks {exc}") from None
     except (TypeError, ValueError) as exc:
@@ -71,6 +77,18 @@ def load(path: str | Path):
         raise InvalidInputError(f"{path}: feature layout {header.get('features')!r} does not match "
                                 f"the observer's {list(model.feature_names)!r}")
     return model
+
+
+def _trained_on(value):
+    """A header's ``trained_on``: None, or a dict of JSON scalars and lists of them."""
+    scalar = (str, int, float, bool, type(None))
+
+    def plain(v) -> bool:
+        return isinstance(v, scalar) or isinstance(v, list) and all(isinstance(x, scalar) for x in v)
+
+    if value is not None and not (isinstance(value, dict) and all(map(plain, value.values()))):
+        raise InvalidInputError(f"trained_on must be a dict of numbers, strings and lists, got {value!r}")
+    return value
 
 
 def pretrained(name: str | None = None):

@@ -17,9 +17,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import _validate
 from ..exceptions import InvalidInputError
+from ..seam import SteeringSettings
 from ..traces import TraceSet, collect_traces
-from .base import SteeringSettings
 
 
 def _hmm():
@@ -181,7 +182,12 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     count by default; start and goal ``distance`` world units apart, the recipe's
     generator's range by default), the recipe's step and carried settings. Only recipes whose
     model reads nothing but the map take ``maps``.
+
+    The model records how it was trained in ``model.trained_on_`` (saved in its file): the
+    recipe, the traces' environment, split and count, RRT*'s budget per trace, the map files
+    (or None) and the trace file it was trained from (or None).
     """
+    _validate.flag("progress", progress)
     if name not in RECIPES:
         raise InvalidInputError(f"no training recipe {name!r}; recipes are {sorted(RECIPES)!r}")
     r = RECIPES[name]
@@ -221,6 +227,10 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     model.fit(traces)
     model.steering_ = recipe_steering(name, model)
     model.recipe_ = name
+    model.trained_on_ = {"recipe": name, "traces": traces.env, "split": traces.split, "n_traces": len(traces),
+                         "max_samples": traces.meta.get("max_samples", traces.meta.get("samples_per_step")),
+                         "maps": traces.source.get("maps"),
+                         "from_traces": None if traces_in is None else str(traces_in)}
     if out is not None:
         model.save(out)
     return model, traces
@@ -239,7 +249,8 @@ def _check_cells(name: str, observer, queries) -> None:
         if cell is not None and not math.isclose(cell, res, rel_tol=1e-9):
             raise InvalidInputError(f"{path} has {cell:g} units per cell, and {name} watches the map at {res:g} "
                                     f"per cell: train with resolution={res:g} (CLI: --resolution {res:g}) to "
-                                    "work in the map's cells")
+                                    f"work in the map's cells, and distances (--distance) in cells: the "
+                                    f"map's units / {cell:g}")
 
 
 def shipped_path(name: str) -> Path:
