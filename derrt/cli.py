@@ -11,6 +11,7 @@ says how it went (:data:`EXIT_CODES`): scripts can tell a found path (0) from ba
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
@@ -139,8 +140,10 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--distance", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
                    help="with --maps: how far apart the training queries' start and goal are, in world units "
                         "(default 30 100, as the procedural maps)")
-    t.add_argument("--traces", type=int, default=None, help="training traces (default: the recipe's)")
-    t.add_argument("--samples", type=int, default=None, help="RRT* iterations per trace (default: the recipe's)")
+    t.add_argument("--traces", type=int, default=None,
+                   help="training traces (default: the recipe's); for the roundabout, successful teacher episodes")
+    t.add_argument("--samples", type=int, default=None,
+                   help="RRT* iterations per trace (default: the recipe's); the roundabout: per replanning step")
     t.add_argument("--jobs", type=int, default=-1,
                    help="parallel processes (joblib; default -1: all cores, -2: all but one, ...)")
     t.add_argument("--save-traces", default=None, help="also save the traces (.npz)")
@@ -234,15 +237,15 @@ def _plan(args: argparse.Namespace) -> int:
             raise InvalidInputError("--k, --classic-weight and --mode configure DeRRT*: give --model too")
         step = args.step_size if args.step_size is not None else step
         with _Progress(args) as progress:
-            result = plan(problem, step_size=step, progress=progress.update, **common)
+            result = plan(problem, step_size=step, on_progress=progress.update, **common)
     else:   # the model's carried step size unless --step-size is given
         model = _load_model(args.model)
+        in_cells = _in_cells(args.model, model, problem)
+        if in_cells:   # a map in other units: the flags that plan in cells (plan() would refuse it too)
+            raise InvalidInputError(in_cells)
         with _Progress(args) as progress:
-            try:
-                result = plan(problem, model=model, step_size=args.step_size, progress=progress.update,
-                              **common, **settings)
-            except InvalidInputError as exc:   # a map in other units: the flags that plan in cells
-                raise InvalidInputError(_in_cells(args.model, model, problem) or str(exc)) from None
+            result = plan(problem, model=model, step_size=args.step_size, on_progress=progress.update,
+                          **common, **settings)
     s = result.stats
     cost = f"{result.cost:.3f}" if result.solved else "inf"
     print(f"status={result.status.name} cost={cost} samples={s.samples} nodes={s.nodes} "
@@ -281,7 +284,7 @@ def _in_cells(name: str, model, problem: Problem) -> str:
     origin = "" if not problem.world.low.any() else \
         f", after subtracting the origin {', '.join(f'{v:g}' for v in problem.world.low)} from --start and --goal"
     return (f"--model {name} watches the map at {res:g} unit{'' if res == 1 else 's'} per cell and this map has "
-            f"{cell:g} units per cell: add --resolution {res:g} --origin 0 0 to plan in cells, and give --start, "
+            f"{cell:g} units per cell: use --resolution {res:g} --origin 0 0 to plan in cells, and give --start, "
             f"--goal (and any --goal-radius/--robot-radius/--step-size) in cells: map units / {cell:g}{origin}")
 
 
@@ -299,7 +302,7 @@ def _in_collision(problem: Problem, status: Status, backend: str) -> str:
 
 class _Progress:
     """A "still planning" line on stderr every :data:`PROGRESS_EVERY` seconds of a long plan (the
-    samples so far and the best cost, from ``plan(progress=)``), rewritten in place on a terminal."""
+    samples so far and the best cost, from ``plan(on_progress=)``), rewritten in place on a terminal."""
 
     def __init__(self, args: argparse.Namespace, stream=None) -> None:
         self.stream = stream or sys.stderr
@@ -435,9 +438,14 @@ def _train(args: argparse.Namespace) -> int:
     from .cluster import scale_out
     from .models.training import train
 
-    _quiet_resource_tracker()
     if args.maps is None and (args.resolution is not None or args.distance is not None):
         raise InvalidInputError("--resolution and --distance apply to --maps")
+    if args.maps is not None and args.name in RECIPES and not RECIPES[args.name].maps:
+        trainable = ", ".join(k for k, v in RECIPES.items() if v.maps)
+        raise InvalidInputError(f"--maps: {args.name} cannot train on map files (it reads more than the map); "
+                                f"recipes that can: {trainable}")
+    if args.from_traces is not None and not args.from_traces.strip():
+        raise InvalidInputError("--from-traces needs a trace file, got an empty path")
     _check("--traces", args.traces, 1)
     _check("--samples", args.samples, 1)
     _check("--resolution", args.resolution, 0, strict=True)
@@ -461,14 +469,15 @@ def _train(args: argparse.Namespace) -> int:
         saved = saved if saved.endswith(".npz") else saved + ".npz"   # where numpy writes them
         _check_out("--save-traces", saved)
     t0 = time.perf_counter()
-    with scale_out(args.scheduler):
+    with _resource_tracker_quiet(), scale_out(args.scheduler):
         try:
             model, traces = train(args.name, out, n_traces=args.traces, max_samples=args.samples,
                                   n_jobs=args.jobs, traces_out=saved, traces_in=args.from_traces,
                                   maps=args.maps, resolution=args.resolution,
                                   distance=None if args.distance is None else tuple(args.distance))
         except InvalidInputError as exc:   # the trace file's messages start with its path
-            if args.from_traces is None or not str(exc).startswith(args.from_traces):
+            said = str(exc)
+            if args.from_traces is None or not said.startswith((f"{args.from_traces}:", f"{args.from_traces} ")):
                 raise
             raise InvalidInputError(f"--from-traces {exc}") from None
     from .models import HMMSteering
@@ -492,18 +501,27 @@ def _train(args: argparse.Namespace) -> int:
 # -- stopping cleanly -------------------------------------------------------------------------------------
 
 
-def _quiet_resource_tracker() -> None:
+@contextlib.contextmanager
+def _resource_tracker_quiet():
     """Keep joblib's resource tracker from warning after an interrupted run.
 
     The tracker is a process of its own that outlives the workers; when they are killed it
     tries to remove their shared-memory files, finds them gone already and warns
-    ("resource_tracker: ...: FileNotFoundError"), after derrt's own last line. The warning
-    means nothing to a user, so its processes start with it ignored (they inherit the
-    environment); any other warning still shows."""
+    ("resource_tracker: ...: FileNotFoundError"), after derrt's own last line. Its warnings
+    (those and its notices of files left to clean up) mean nothing to a user, so the
+    processes started inside this block, which inherit the environment, ignore warnings
+    whose message starts with "resource_tracker:"; every other warning still shows. The
+    environment is restored on the way out."""
     quiet = "ignore:resource_tracker:UserWarning"
-    current = os.environ.get("PYTHONWARNINGS", "")
-    if quiet not in current.split(","):
-        os.environ["PYTHONWARNINGS"] = f"{current},{quiet}" if current else quiet
+    before = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = f"{before},{quiet}" if before else quiet
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("PYTHONWARNINGS", None)
+        else:
+            os.environ["PYTHONWARNINGS"] = before
 
 
 def _raise_terminated(signum, frame) -> None:

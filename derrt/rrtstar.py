@@ -117,7 +117,7 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
          goal_bias: float = 0.05, seed: int | None = None,
          time_limit: float | None = None, collision: str = "auto", informed: bool = False,
          steer: Steer | None = None, checkpoints=(), checker: CollisionChecker | None = None,
-         progress: Callable[[int, float], object] | None = None) -> PlanResult:
+         on_progress: Callable[[int, float], object] | None = None) -> PlanResult:
     """Plan with RRT* (``model=None``) or DeRRT* (a sequence ``model`` guides the steer).
 
     ``max_samples`` counts iterations (one ``x_rand`` each). With a model,
@@ -135,7 +135,7 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     ``checker`` replaces the collision checker outright (e.g.
     :class:`derrt.agents.JointChecker` in a joint space). ``informed=True`` is Informed
     RRT* (:mod:`derrt.informed`): once a solution exists, ``x_rand`` is drawn from the
-    states that can still improve it, with or without a model. ``progress(samples,
+    states that can still improve it, with or without a model. ``on_progress(samples,
     best_cost)`` is called after every chunk of 64 samples (``best_cost`` is ``inf``
     until a path reaches the goal), so a long plan can show how far it is; it must not
     change the problem or the model. Deterministic for a given ``seed``.
@@ -164,8 +164,8 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         steer = Steer()
     elif not isinstance(steer, Steer):
         raise InvalidTypeError(f"steer must be a derrt.Steer, got {type(steer).__name__}")
-    if progress is not None and not callable(progress):
-        raise InvalidTypeError(f"progress must be a callable (samples, best_cost), got {progress!r}")
+    if on_progress is not None and not callable(on_progress):
+        raise InvalidTypeError(f"on_progress must be a callable (samples, best_cost), got {on_progress!r}")
     if checker is not None and not isinstance(checker, CollisionChecker):
         raise InvalidTypeError(f"checker must be a derrt CollisionChecker, got {type(checker).__name__}")
     if checker is not None and checker.world.dim != problem.dim:
@@ -178,7 +178,7 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     with single_threaded():
         if checker is None:
             checker = make_checker(problem.world, problem.robot_radius, collision)
-        return RRTStar(problem, checker, steer, step, config, progress).solve(started)
+        return RRTStar(problem, checker, steer, step, config, on_progress).solve(started)
 
 
 class RRTStar:
@@ -186,9 +186,9 @@ class RRTStar:
 
     def __init__(self, problem: Problem, checker: CollisionChecker, steer: Steer,
                  step_size: float, config: PlannerConfig,
-                 progress: Callable[[int, float], object] | None = None) -> None:
+                 on_progress: Callable[[int, float], object] | None = None) -> None:
         self.problem = problem
-        self.progress = progress
+        self.on_progress = on_progress
         self.checker = checker
         self.steer = steer
         self.step_size = float(step_size)
@@ -309,9 +309,9 @@ class RRTStar:
                     closest, closest_d2 = i_new, d2
                 self._rewire(i_new, cost, near, dist)
             else:
-                if self.progress is not None:
+                if self.on_progress is not None:
                     best = float(tree.costs[np.asarray(goal_nodes)].min()) if goal_nodes else math.inf
-                    self.progress(samples, best)
+                    self.on_progress(samples, best)
                 continue
             break  # the deadline passed
 

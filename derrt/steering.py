@@ -588,8 +588,9 @@ def _check_problem(model: object, problem: Problem) -> None:
         raise InvalidInputError(
             f"{name}'s {observer.name} observer watches the map at {res:g} unit{'' if res == 1 else 's'} per "
             f"cell, this map has {world.cell_size:g} units per cell: load it with resolution={res:g} and "
-            f"origin=(0, 0) (CLI: --resolution {res:g} --origin 0 0) to plan in cells, and give the start, "
-            f"goal and radii in cells too (map units / {world.cell_size:g})")
+            f"origin=(0, 0) (CLI: --resolution {res:g} --origin 0 0) to plan in cells, and give the start and "
+            f"goal in cells too ((x - origin) / {world.cell_size:g}, origin {tuple(world.low.tolist())}) and "
+            f"the radii (length / {world.cell_size:g})")
 
 
 def _draw(cumulative: np.ndarray, u: float) -> int:

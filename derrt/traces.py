@@ -122,8 +122,11 @@ def _json(name: str, data: dict) -> str:
         raise InvalidTypeError(f"{name} must be JSON data: {exc}") from None
 
 
-def _n_jobs(value: object) -> int:
-    """joblib's ``n_jobs``, checked: a count of processes, or negative to count back from all cores."""
+def _n_jobs(value: object) -> int | None:
+    """joblib's ``n_jobs``, checked: a count of processes, negative to count back from all cores,
+    or None for joblib's own default (one process, or what ``joblib.parallel_config`` says)."""
+    if value is None:
+        return None
     n = _validate.integer("n_jobs", value)
     if n == 0:
         raise InvalidInputError("n_jobs must be >= 1, or negative to count back from all cores (-1: all), got 0")

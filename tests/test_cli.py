@@ -80,6 +80,10 @@ def test_bad_flag_values_are_named_by_their_flag(flag, value, message):
     (["occupancy_gru", "--maps", "nowhere", "--out", "m.npz"], "--maps nowhere: no such folder or file"),
     (["narrow_passage_hmm", "--from-traces", "missing.npz"], "--from-traces missing.npz: no such file"),
     (["narrow_passage_hmm", "--from-traces", "notes.txt"], "--from-traces notes.txt is not a derrt trace file"),
+    (["narrow_passage_hmm", "--from-traces", ""], "--from-traces needs a trace file, got an empty path"),
+    # the recipe's refusal comes first: no point fixing a path the recipe cannot use
+    (["narrow_passage_hmm", "--maps", "nowhere", "--out", "m.npz"],
+     "--maps: narrow_passage_hmm cannot train on map files"),
 ])
 def test_train_names_its_flags(tmp_path, args, message):
     (tmp_path / "notes.txt").write_text("not traces\n")

@@ -9,6 +9,7 @@ by ``if TYPE_CHECKING:`` are left out (they never run).
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "derrt"
@@ -127,29 +128,47 @@ def test_no_import_cycle_in_derrt():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
-#: docs/architecture.md's layers, lowest first: a module imports only from its own layer or below.
-LAYERS = [
-    ("base", {"derrt.exceptions", "derrt._validate", "derrt._threads", "derrt._npz", "derrt._version"}),
-    ("geometry", {"derrt.maps", "derrt.world", "derrt.tree", "derrt.problem", "derrt.collision", "derrt.informed",
-                  "derrt.neighbors"}),
-    ("seam", {"derrt.seam", "derrt.observers"}),
-    ("planner", {"derrt.steering", "derrt.rrtstar"}),
-    ("models", {"derrt.models", "derrt.models.files", "derrt.models.io", "derrt.models.hmm",
-                "derrt.models.hmm_math", "derrt.models.gru", "derrt.models.map_codes", "derrt.models.multiagent"}),
-    ("instances", {"derrt.envs", "derrt.envs.splits", "derrt.envs.scenario", "derrt.envs.demo",
-                   "derrt.envs.narrow_passage", "derrt.envs.bug_trap", "derrt.envs.roundabout",
-                   "derrt.envs.occupancy", "derrt.envs.map_files"}),
-    ("agents", {"derrt.agents", "derrt.agents.simulate", "derrt.agents.joint", "derrt.agents.teacher"}),
-    ("learning", {"derrt.traces", "derrt.models.training", "derrt.cluster"}),
-    ("front", {"derrt.cli", "derrt.viz", "derrt"}),
-]
+def layers() -> list[tuple[str, set[str]]]:
+    """The layers of docs/architecture.md's module map, lowest first, read from its table (so
+    the documented and the tested layers are one): a cell's `name` is a module, `pkg/` a
+    package with its submodules ("all but `x`" leaves `pkg.x` out), `derrt/__init__` the top."""
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    table = text.split("## Module map", 1)[1].split("\n## ", 1)[0]
+    known = set(modules())
+    out = []
+    for line in table.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if not line.startswith("| ") or cells[0] in ("layer", "") or set(cells[0]) <= set("-:"):
+            continue
+        left_out = set(re.findall(r"all but `([^`]+)`", cells[1]))
+        members: set[str] = set()
+        for name in re.findall(r"`([^`]+)`", cells[1]):
+            if name in left_out:
+                continue
+            dotted = "derrt" if name == "derrt/__init__" else "derrt." + name.rstrip("/").replace("/", ".")
+            if name.endswith("/"):
+                members |= {m for m in known if m == dotted or m.startswith(dotted + ".")}
+                members -= {f"{dotted}.{x}" for x in left_out}
+            else:
+                members.add(dotted)
+        out.append((cells[0], members))
+    return out
+
+
+def test_the_documented_layers_name_real_modules_once_each():
+    found = layers()
+    assert [name for name, _ in found][:2] == ["base", "geometry"] and len(found) >= 5
+    every = [m for _, members in found for m in members]
+    assert len(every) == len(set(every)), "a module in two layers"
+    assert set(every) <= set(modules()), f"not modules: {sorted(set(every) - set(modules()))}"
 
 
 def test_every_module_has_a_layer_and_imports_only_from_its_layer_or_below():
-    level = {m: i for i, (_, members) in enumerate(LAYERS) for m in members}
+    found = layers()
+    level = {m: i for i, (_, members) in enumerate(found) for m in members}
     edges = graph()
     assert set(edges) == set(level), f"modules without a layer: {sorted(set(edges) - set(level))}"
-    upward = [f"{a} ({LAYERS[level[a]][0]}) imports {b} ({LAYERS[level[b]][0]})"
+    upward = [f"{a} ({found[level[a]][0]}) imports {b} ({found[level[b]][0]})"
               for a, targets in edges.items() for b in targets if level[b] > level[a]]
     assert not upward, "imports against the layers: " + "; ".join(sorted(upward))
 

@@ -98,6 +98,8 @@ def test_a_model_fitted_by_hand_has_no_recipe_and_a_bad_one_is_refused(tmp_path)
     model = HMMSteering(n_states=2, n_iter=5).fit(traces)
     model.save(tmp_path / "m.npz")
     assert load(tmp_path / "m.npz").recipe_ is None
+    refitted = pretrained("narrow_passage_hmm").fit(traces)     # a shipped model refitted by hand
+    assert refitted.recipe_ is None and refitted.trained_on_ is None
     assert derrt.plan(narrow_passage("test", 0).problem, model=model, max_samples=20).stats.samples == 20
     with np.load(tmp_path / "m.npz") as f:
         arrays = {k: f[k] for k in f.files}

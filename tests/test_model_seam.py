@@ -146,7 +146,8 @@ def test_a_map_at_another_cell_size_than_the_models_is_refused_with_the_fix():
     with pytest.raises(derrt.InvalidInputError,
                        match=r"watches the map at 1 unit per cell, this map has 0.05 units per cell: load it "
                              r"with resolution=1 and origin=\(0, 0\) \(CLI: --resolution 1 --origin 0 0\) to plan "
-                             r"in cells, and give the start, goal and radii in cells too \(map units / 0.05\)"):
+                             r"in cells, and give the start and goal in cells too "
+                             r"\(\(x - origin\) / 0.05, origin \(0.0, 0.0\)\) and the radii \(length / 0.05\)"):
         derrt.plan(_grid_problem(0.05), model=model, max_samples=10)
     assert derrt.plan(_grid_problem(1.0), model=model, max_samples=200, seed=0).stats.samples == 200
     # a polygon world has no cells of its own: the model rasterises it at its own size

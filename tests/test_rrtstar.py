@@ -359,11 +359,11 @@ def test_progress_is_reported_after_every_chunk_and_never_changes_the_plan():
 
     problem = demo("channel").problem
     seen = []
-    r = derrt.plan(problem, max_samples=1000, seed=4, progress=lambda n, c: seen.append((n, c)))
+    r = derrt.plan(problem, max_samples=1000, seed=4, on_progress=lambda n, c: seen.append((n, c)))
     again = derrt.plan(problem, max_samples=1000, seed=4)
     assert [n for n, _ in seen] == list(range(64, 1000, 64)) + [1000]
     costs = [c for _, c in seen]
     assert costs == sorted(costs, reverse=True) and costs[-1] == r.cost == again.cost
     assert np.array_equal(r.tree.nodes, again.tree.nodes)
-    with pytest.raises(derrt.InvalidTypeError, match="progress must be a callable"):
-        derrt.plan(problem, max_samples=10, progress=3)
+    with pytest.raises(derrt.InvalidTypeError, match="on_progress must be a callable"):
+        derrt.plan(problem, max_samples=10, on_progress=3)

@@ -344,6 +344,7 @@ class GRUSteering:
         self.best_val_nll_ = best
         self.step_size_ = float(traces.step_size)
         self.steering_ = default_steering(self)
+        self.recipe_ = self.trained_on_ = None   # fitted by hand; train() records its recipe after fit
         return self
 
     # -- files -----------------------------------------------------------------------------

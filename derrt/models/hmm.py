@@ -131,6 +131,7 @@ class HMMSteering:
         self._set_params(params)
         self.step_size_ = float(traces.step_size)
         self.steering_ = default_steering(self)
+        self.recipe_ = self.trained_on_ = None   # fitted by hand; train() records its recipe after fit
         return self
 
     def _params(self) -> hmm_math.HMMParams:

@@ -7,7 +7,7 @@ saves it where ``out`` says: the shipped file is replaced only when ``out`` name
 For the roundabout the traces are what the robot drove in successful episodes of
 a teacher that replans with RRT* knowing the agents' next 6 moves
 (:func:`derrt.traces.collect_episode_traces`); ``n_traces`` counts those episodes
-(maps) there, and ``max_samples`` is RRT*'s budget per replanning.
+there, and ``max_samples`` is RRT*'s budget per replanning step (the traces' ``samples_per_step``).
 """
 
 from __future__ import annotations
@@ -227,9 +227,9 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     model.fit(traces)
     model.steering_ = recipe_steering(name, model)
     model.recipe_ = name
+    budget = {k: traces.meta[k] for k in ("max_samples", "samples_per_step", "samples") if k in traces.meta}
     model.trained_on_ = {"recipe": name, "traces": traces.env, "split": traces.split, "n_traces": len(traces),
-                         "max_samples": traces.meta.get("max_samples", traces.meta.get("samples_per_step")),
-                         "maps": traces.source.get("maps"),
+                         **budget, "maps": traces.source.get("maps"),
                          "from_traces": None if traces_in is None else str(traces_in)}
     if out is not None:
         model.save(out)
