@@ -8,6 +8,7 @@ from shapely.affinity import rotate
 from shapely.geometry import LineString, Point, box
 
 import derrt
+from derrt.observers import Landmarks
 
 
 def random_world(seed: int, n_obstacles: int | None = None) -> derrt.World:
@@ -121,3 +122,21 @@ def state_from_root(model, problem, tree, i: int, step_size: float):
         s = model.advance(s, tree.nodes[a], tree.nodes[b], f)
     return s
 
+
+class MinimalModel:
+    """A user's model with only what SequenceModel requires (no settings, rows or proposal):
+    it prefers steps along +x and counts the steps taken."""
+
+    def __init__(self, observer=None):
+        self.observer = observer if observer is not None else Landmarks()
+        self.calls = []
+
+    def initial_state(self, problem, step_size=None):
+        return np.zeros(1)
+
+    def score(self, state, x_from, candidates, mu, features):
+        self.calls.append(len(candidates))
+        return 2.0 * (candidates[:, 0] - x_from[0]), np.repeat(state[None] + 1.0, len(candidates), 0)
+
+    def advance(self, state, x_from, x_to, features):
+        return state + 1.0

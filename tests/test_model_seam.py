@@ -17,6 +17,8 @@ from derrt.models import pretrained
 from derrt.observers import Agents, Landmarks, Observer, ProposalObserver, RasterObserver, RowObserver
 from derrt.steering import ModelSteer
 
+from .helpers import MinimalModel
+
 OPTIONAL = (seam.CandidateObserving, seam.RowScoring, seam.ChainStepping, seam.ProposalModel)
 #: What each model kind offers beyond SequenceModel (every shipped one carries its settings).
 OFFERS = {
@@ -45,25 +47,6 @@ def test_every_shipped_model_offers_what_its_kind_should(shipped):
             assert isinstance(observer, protocol), (name, protocol)
         assert observer.point_features is True
         assert isinstance(observer, RasterObserver) == (observer.name == "local_patch"), name
-
-
-class MinimalModel:
-    """A user's model with only what SequenceModel requires (no settings, rows or proposal):
-    it prefers steps along +x and counts the steps taken."""
-
-    def __init__(self, observer=None):
-        self.observer = observer if observer is not None else Landmarks()
-        self.calls = []
-
-    def initial_state(self, problem, step_size=None):
-        return np.zeros(1)
-
-    def score(self, state, x_from, candidates, mu, features):
-        self.calls.append(len(candidates))
-        return 2.0 * (candidates[:, 0] - x_from[0]), np.repeat(state[None] + 1.0, len(candidates), 0)
-
-    def advance(self, state, x_from, x_to, features):
-        return state + 1.0
 
 
 def test_a_minimal_user_model_plans_one_expansion_at_a_time():

@@ -12,7 +12,7 @@ from derrt.observers import Landmarks
 from derrt.steering import ModelSteer
 from derrt.traces import collect_traces
 
-from .helpers import assert_tree_consistent, segments_clear_exact, state_from_root
+from .helpers import MinimalModel, assert_tree_consistent, segments_clear_exact, state_from_root
 
 
 @pytest.fixture(scope="module")
@@ -39,31 +39,6 @@ def test_hmm_restarts_keep_the_most_likely_fit(traces):
     assert starts[1].monitor_.history[-1] == max(each)
 
 
-class CountingModel:
-    """A stub model: likelihood prefers steps along +x; state = number of steps taken."""
-
-    observer = Landmarks()
-
-    def __init__(self):
-        self.calls = []
-
-    def initial_state(self, problem, step_size=None):
-        return np.zeros(1)
-
-    def score(self, state, x_from, candidates, mu, features):
-        self.calls.append(len(candidates))
-        return 2.0 * (candidates[:, 0] - x_from[0]), np.repeat(state[None] + 1.0, len(candidates), 0)
-
-    def advance(self, state, x_from, x_to, features):
-        return state + 1.0
-
-    def fit(self, traces):
-        return self
-
-    def save(self, path):
-        raise NotImplementedError
-
-
 def _depths(tree):
     depth = np.zeros(len(tree), int)
     for i in range(1, len(tree)):   # parents may come after children after rewiring: iterate
@@ -76,7 +51,7 @@ def _depths(tree):
 
 def test_all_candidates_scored_in_one_call_and_states_track_the_tree():
     problem = narrow_passage("train", 1).problem
-    model = CountingModel()
+    model = MinimalModel()
     steer = ModelSteer(model, k=12, classic_weight=0.0)
     result = derrt.plan(problem, steer=steer, max_samples=800, seed=2, step_size=6.0)
     assert len(model.calls) == result.stats.samples          # one call per expansion (no classic draws)

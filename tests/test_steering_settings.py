@@ -19,8 +19,7 @@ from derrt.seam import SteeringSettings
 from derrt.steering import ModelSteer, _softmax
 from derrt.tree import SearchTree
 
-from .helpers import assert_tree_consistent, assert_valid_solution, state_from_root
-from .test_model_steer import CountingModel
+from .helpers import MinimalModel, assert_tree_consistent, assert_valid_solution, state_from_root
 
 #: Val instances of the success-rate comparison (measured: the GRU solves 30 of the
 #: first 40 at 600 samples, RRT* 2; see test_the_shipped_gru_beats_rrtstar_on_val).
@@ -250,7 +249,7 @@ def test_an_unfitted_model_fails_when_planning_and_bad_hmm_settings_are_refused(
 
 def test_classic_weight_one_never_consults_the_model():
     sc = narrow_passage("val", 3)
-    model = CountingModel()
+    model = MinimalModel()
     steer = RecordingSteer(model, k=12, classic_weight=1.0)
     r = derrt.plan(sc.problem, steer=steer, max_samples=500, seed=1, step_size=6.0)
     assert model.calls == [] and steer.scored == 0
@@ -261,7 +260,7 @@ def test_classic_weight_one_never_consults_the_model():
 
 def test_classic_weight_zero_scores_once_per_iteration():
     sc = narrow_passage("val", 3)
-    model = CountingModel()
+    model = MinimalModel()
     steer = RecordingSteer(model, k=12, classic_weight=0.0)
     r = derrt.plan(sc.problem, steer=steer, max_samples=500, seed=1, step_size=6.0)
     assert len(model.calls) == r.stats.samples == 500
@@ -281,7 +280,7 @@ def _bound(model, problem, step=6.0, seed=0, root=None, **kw):
 def test_choice_probabilities_are_the_mixture(w):
     p = narrow_passage("val", 0).problem
     step, sigma = 6.0, 0.25
-    steer, _ = _bound(CountingModel(), p, step, classic_weight=w, classic_sigma=sigma)
+    steer, _ = _bound(MinimalModel(), p, step, classic_weight=w, classic_sigma=sigma)
     rng = np.random.default_rng(5)
     x = p.start
     mu = x + np.array([step, 0.0])
@@ -319,7 +318,7 @@ def test_a_node_at_the_bounds_proposes_only_points_inside(gru, corner, off, seed
     assert problem.world.in_bounds(points).all()
     assert np.all(np.linalg.norm(points - node, axis=1) <= step * (1 + 1e-9))
     if mode == "candidates" and w < 1.0:      # the stub too: its candidates outside were dropped
-        model = CountingModel()
+        model = MinimalModel()
         s2, t2 = _bound(model, problem, step, seed, classic_weight=w, k=20)
         pts = np.array([s2.propose(t2, 0, x) for x in x_rands])
         assert problem.world.in_bounds(pts).all()
@@ -443,7 +442,7 @@ class FixedCandidates(ModelSteer):
 def test_the_sampler_draws_each_candidate_with_its_mixture_probability(w):
     p = narrow_passage("val", 0).problem
     x = p.start + np.array([8.0, 0.0])           # the whole ball inside the map
-    steer, tree = _bound(CountingModel(), p, root=x, k=5, classic_weight=w)
+    steer, tree = _bound(MinimalModel(), p, root=x, k=5, classic_weight=w)
     mu = x + np.array([6.0, 0.0])
     x_rand = x + np.array([20.0, 0.0])
     candidates = x + FixedCandidates.OFFSETS
@@ -453,7 +452,7 @@ def test_the_sampler_draws_each_candidate_with_its_mixture_probability(w):
     picks = np.array([steer.propose(tree, 0, x_rand) for _ in range(6000)])
     counts = np.array([(np.abs(picks - c).sum(axis=1) < 1e-12).sum() for c in candidates])
     assert counts.sum() == len(picks)
-    log_p = 2.0 * (candidates[:, 0] - x[0])          # CountingModel's score
+    log_p = 2.0 * (candidates[:, 0] - x[0])          # MinimalModel's score
     expected = steer.choice_probabilities(log_p, candidates, mu) * len(picks)
     # within 5 binomial standard deviations, cell by cell
     assert np.all(np.abs(counts - expected) <= 5 * np.sqrt(expected * (1 - expected / len(picks))) + 1)
