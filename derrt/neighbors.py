@@ -169,7 +169,9 @@ class IncrementalKDTree:
                 return idx, np.sqrt(d2)
             if r >= max_radius:
                 return idx, np.sqrt(d2)
-            r = min(max_radius, HINT_GROWTH * r)
+            # too few within the estimate: a bounded query goes straight to its bound (a sparse
+            # tree, as in a maze's corridors, would otherwise widen several times per query)
+            r = max_radius if np.isfinite(max_radius) else HINT_GROWTH * r
 
     def _k_nearest_unbounded(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         ids, ds = [], []
