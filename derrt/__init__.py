@@ -18,7 +18,7 @@ from .envs import Scenario
 from .exceptions import DerrtError, EmptyIndexError, InvalidInputError, InvalidTypeError, NotFittedError
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import PlannerConfig, plan
-from .steering import ModelSteer, Steer
+from .steering import CueSteer, ModelSteer, Steer
 from .traces import TraceSet, collect_traces
 from .tree import TreeSnapshot
 from .world import World
@@ -40,6 +40,7 @@ __all__ = [
     "Episode",
     "InvalidInputError",
     "InvalidTypeError",
+    "CueSteer",
     "ModelSteer",
     "NotFittedError",
     "PlanResult",

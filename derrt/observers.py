@@ -83,6 +83,18 @@ class RowObserver(Observer, Protocol):
         """The first two features only: (B, k, 2)."""
 
 
+@runtime_checkable
+class FieldObserver(Observer, Protocol):
+    """An observer whose features may read the problem's geodesic distance-to-goal field
+    (``cue`` says whether they do): the steer computes the field in ``bind``, so its cost
+    is timed as setup (``Stats.field_time_s``) and not charged to the first expansion."""
+
+    cue: bool
+
+    def distance_field(self, problem: Problem, step_size: float):
+        """The :class:`~derrt.distance_field.DistanceField` the features read."""
+
+
 class _StepThenPoint:
     """An observer whose features are the step followed by what its end point alone gives
     (``_point_features``, into ``out[..., 2:]``): one observation of a batch of steps, or of
@@ -250,13 +262,24 @@ class LocalPatch:
       holding ``p``: it shows walls and openings ``c`` times farther away (``coarse_*``
       features, after the fine cells; the CNN reads the two as channels);
     - ``goal=True``: the way from ``p`` to the goal's centre in steering ranges, squashed
-      to the unit disc when farther than one range (``goal_x``, ``goal_y``, last).
+      to the unit disc when farther than one range (``goal_x``, ``goal_y``);
+    - ``cue=True``: the way around the obstacles -- the offset from ``p`` to the way point
+      of its cell in the geodesic distance-to-goal field (:mod:`derrt.distance_field`,
+      way points ``cue_lookahead`` steering ranges on the grid path), in steering ranges,
+      squashed to the unit disc; (0, 0) where the field has no way (``cue_x``, ``cue_y``,
+      last). It is what a patch cannot see: which way a maze goes. The field is computed
+      once per problem, inside the plan's time.
     """
 
     name = "local_patch"
     point_features = True
 
-    def __init__(self, size: int = 21, resolution: float = 1.0, coarse: int = 0, goal: bool = False) -> None:
+    #: The field's way points, in steering ranges along the grid path (as :class:`derrt.steering.CueSteer`'s
+    #: default, so the two share one field per query).
+    cue_lookahead = 1.0
+
+    def __init__(self, size: int = 21, resolution: float = 1.0, coarse: int = 0, goal: bool = False,
+                 cue: bool = False) -> None:
         self.size = _validate.integer("size", size, minimum=1)
         if self.size % 2 == 0 or self.size < 11:
             raise InvalidInputError(f"size must be odd (the patch has a centre cell) and at least 11 "
@@ -267,11 +290,13 @@ class LocalPatch:
             raise InvalidInputError("coarse must be 0 (no coarse patch) or at least 2 (cells that many "
                                     "times larger), got 1")
         self.goal = _validate.flag("goal", goal)
+        self.cue = _validate.flag("cue", cue)
         cells = [(prefix, r, c) for prefix in ("cell", "coarse")[:self.channels]
                  for r in range(self.size) for c in range(self.size)]
         self.feature_names = ("step_x", "step_y") + tuple(f"{p}_{r}_{c}" for p, r, c in cells) + \
-            (("goal_x", "goal_y") if goal else ())
+            (("goal_x", "goal_y") if goal else ()) + (("cue_x", "cue_y") if cue else ())
         self._problem: Problem | None = None
+        self._field = None   # (problem, step size, DistanceField) of the last cue features
 
     @property
     def channels(self) -> int:
@@ -326,13 +351,29 @@ class LocalPatch:
         return cell[:, 1], cell[:, 0]
 
     def goal_features(self, problem: Problem, points: np.ndarray, step_size: float) -> np.ndarray:
-        """The features after the patch (the way to the goal with ``goal=True``): (m, 0 or 2)."""
-        if not self.goal:
+        """The features after the patch (the way to the goal with ``goal=True``, the field's way
+        with ``cue=True``): (m, 0, 2 or 4), each a 2-D vector in world axes."""
+        parts = []
+        if self.goal:
+            if problem is not self._problem:
+                self._prepare(problem)
+            parts.append(_squashed((self._goal - points) / step_size))
+        if self.cue:
+            way = (self.distance_field(problem, step_size).way(points) - points) / step_size
+            parts.append(np.nan_to_num(_squashed(way), nan=0.0))
+        if not parts:
             return np.empty((len(points), 0))
-        if problem is not self._problem:
-            self._prepare(problem)
-        g = (self._goal - points) / step_size
-        return g / np.maximum(1.0, np.hypot(g[:, 0], g[:, 1]))[:, None]
+        return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+
+    def distance_field(self, problem: Problem, step_size: float):
+        """The problem's :class:`~derrt.distance_field.DistanceField` the cue features read
+        (kept on the world; the last one also here, so a plan looks it up once)."""
+        from .distance_field import distance_field
+
+        last = self._field
+        if last is None or last[0] is not problem or last[1] != step_size:
+            self._field = last = (problem, step_size, distance_field(problem, self.cue_lookahead * step_size))
+        return last[2]
 
     def observe(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,
                 step_size: float) -> np.ndarray:
@@ -361,7 +402,8 @@ class LocalPatch:
         return np.asarray(x_from, dtype=float) + np.atleast_2d(steps) * step_size
 
     def config(self) -> dict:
-        extra = ({"coarse": self.coarse} if self.coarse else {}) | ({"goal": True} if self.goal else {})
+        extra = ({"coarse": self.coarse} if self.coarse else {}) | ({"goal": True} if self.goal else {}) \
+            | ({"cue": True} if self.cue else {})
         return {"size": self.size, "resolution": self.resolution} | extra
 
 
@@ -473,6 +515,11 @@ class Agents(_StepThenPoint):
 
 
 _ALL_TRUE = np.ones(4, dtype=bool).view(np.uint32)[0]
+
+
+def _squashed(v: np.ndarray) -> np.ndarray:
+    """(m, 2) vectors shrunk onto the unit disc where longer than 1."""
+    return v / np.maximum(1.0, np.hypot(v[:, 0], v[:, 1]))[:, None]
 
 
 def _points(points) -> np.ndarray:

@@ -145,7 +145,9 @@ class Stats:
     checkpoints: tuple[Checkpoint, ...] = ()
     steer_time_s: float = 0.0    # of time_s, spent in a learned steer (proposals, model states)
     setup_time_s: float = 0.0    # before the loop: the collision checker, the steer's binding (a model's
-    # root state and code); inside time_limit, not in time_s
+    # root state and code, a distance field); inside time_limit, not in time_s
+    field_time_s: float = 0.0    # of setup_time_s, computing the distance-to-goal field (0: none, or kept
+    # on the world from an earlier query to the same goal)
 
     @property
     def valid_move_fraction(self) -> float:

@@ -194,6 +194,7 @@ class RRTStar:
         self.step_size = float(step_size)
         self.config = config
         self.cost_eps = COST_EPS * problem.world.diagonal
+        self.bound = False   # whether solve() got as far as binding the steer
 
     def solve(self, started: float | None = None) -> PlanResult:
         """Run the plan. ``started`` (a ``time.perf_counter()`` reading, default now) is when
@@ -223,6 +224,7 @@ class RRTStar:
         index.add(p.start)
         steer = self.steer
         steer.bind(tree, self.step_size, steer_rng, p)
+        self.bound = True
         tracks = steer.tracks_nodes
         if tracks:
             steer.node_added(tree, 0)
@@ -398,7 +400,8 @@ class RRTStar:
                       first_solution_sample=first, first_solution_time=first_time,
                       state_checks=c.state_checks, motion_checks=c.motion_checks,
                       checkpoints=checkpoints, steer_time_s=self.steer.time_s,
-                      setup_time_s=self.setup_time)
+                      setup_time_s=self.setup_time,
+                      field_time_s=self.steer.field_time_s if self.bound else 0.0)
         if end is None:
             path = np.empty((0, self.problem.dim))
             return PlanResult(status, path, math.inf, stats, tree.snapshot())

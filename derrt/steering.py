@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
-from .observers import Observer, ProposalObserver, RasterObserver, RowObserver
+from .observers import FieldObserver, Observer, ProposalObserver, RasterObserver, RowObserver
 from .problem import Problem
 from .seam import (
     CandidateObserving,
@@ -34,7 +34,7 @@ from .seam import (
 if TYPE_CHECKING:
     from .tree import SearchTree
 
-__all__ = ["ModelSteer", "Steer", "steer_point", "steer_points"]
+__all__ = ["CueSteer", "ModelSteer", "Steer", "steer_point", "steer_points"]
 
 
 class Steer:
@@ -44,6 +44,8 @@ class Steer:
     tracks_nodes = False
     #: Seconds spent steering in the last plan (a learned steer's own cost; 0 for the classic one).
     time_s = 0.0
+    #: Seconds of the last ``bind`` spent computing the distance-to-goal field (0: none, or cached).
+    field_time_s = 0.0
 
     def preferred_step_size(self) -> float | None:
         """The steering range this steer plans best with when the caller gives none
@@ -110,6 +112,107 @@ def steer_points(x_near: np.ndarray, x_rand: np.ndarray, step_size: float) -> np
     far = dist > step_size
     out[far] = x_near[far] + diff[far] * (step_size / dist[far])[:, None]
     return out
+
+
+class CueSteer(Steer):
+    """RRT*'s steer pulled along the way to the goal: the distance field used without learning.
+
+    With probability ``pull`` the step from the nearest node goes toward the way point of
+    its cell in the geodesic distance-to-goal field (:mod:`derrt.distance_field`, the
+    path around the obstacles ``lookahead`` steering ranges on), its direction turned by
+    ``N(0, jitter^2)`` per axis so that two steps from one node differ, and at most
+    ``step_size`` long -- unless that step ends in a field cell the tree has reached
+    already (``frontier=True``): there the pull would only thicken the tree, so the step
+    is the classic one toward the sample, as it is wherever the field has no way. RRT*
+    is otherwise untouched (uniform samples, nearest node, choose-parent, rewire), so
+    with ``pull=0`` it is RRT*, tree for tree.
+
+    The field is computed in ``bind``, inside the plan's time (``Stats.field_time_s``),
+    and kept on the world for later queries to the same goal. A step is a table lookup
+    or two, and a chunk's steers are a few array operations; a batched step is retaken
+    one by one when the cell it ends in was reached during the chunk, so the tree is the
+    one the one-by-one steer grows.
+    """
+
+    DRAW_CHUNK = 64
+
+    def __init__(self, pull: float = 0.5, *, jitter: float = 0.25, lookahead: float = 1.0,
+                 frontier: bool = True) -> None:
+        self.pull = _validate.probability("pull", pull)
+        self.jitter = _validate.real("jitter", jitter, minimum=0.0)
+        self.lookahead = _validate.real("lookahead", lookahead, minimum=0.0, strict=True)
+        self.frontier = _validate.flag("frontier", frontier)
+        self.tracks_nodes = self.frontier
+
+    def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator, problem=None) -> None:
+        from .distance_field import distance_field
+
+        if not isinstance(problem, Problem) or problem.dim != 2:
+            raise InvalidInputError("CueSteer follows a 2-D distance field: it needs a 2-D derrt.Problem, got "
+                                    f"{problem!r}" if not isinstance(problem, Problem) else
+                                    f"CueSteer follows a 2-D distance field, but this problem has dimension "
+                                    f"{problem.dim}: plan it with the classic steer")
+        super().bind(tree, step_size, rng, problem)
+        t0 = time.perf_counter()
+        self.field = distance_field(problem, self.lookahead * step_size)
+        self.field_time_s = time.perf_counter() - t0
+        self.reached = np.zeros(self.field.shape, dtype=bool)    # field cells holding a tree node
+        self.rng = rng
+        self._drawn = self.DRAW_CHUNK
+        self._chunk_cells: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _draw_chunk(self) -> None:
+        n = self.DRAW_CHUNK
+        self._pull = self.rng.random(n) < self.pull
+        self._turn = self.jitter * self.rng.standard_normal((n, 2))
+        self._drawn = 0
+
+    def _steps(self, x_near: np.ndarray, x_rand: np.ndarray, j: slice) -> tuple[np.ndarray, np.ndarray]:
+        """Rows of proposals from ``x_near`` (m, 2) with the draws ``j`` of the current chunk,
+        and which of them are pulled along the field."""
+        out = steer_points(x_near, x_rand, self.step_size)
+        pulled = self._pull[j].copy()
+        if not pulled.any():
+            return out, pulled
+        rows = pulled.nonzero()[0]
+        way = self.field.way(x_near[rows]) - x_near[rows]
+        length = np.hypot(way[:, 0], way[:, 1])
+        with np.errstate(invalid="ignore", divide="ignore"):      # NaN: no way; 0: at the way point
+            direction = way / length[:, None] + self._turn[j][rows]
+            norm = np.hypot(direction[:, 0], direction[:, 1])
+            target = x_near[rows] + direction * (np.minimum(length, self.step_size) / norm)[:, None]
+        # no way here (NaN), already at the way point, or (frontier) into a reached cell: classic
+        ok = np.isfinite(target).all(axis=1) & (length > 0.0)
+        if self.frontier:
+            ok[ok] = ~self.reached[self.field.cells(target[ok])]
+        pulled[rows[~ok]] = False
+        out[rows[ok]] = target[ok]
+        return out, pulled
+
+    def propose(self, tree: SearchTree, i_near: int, x_rand: np.ndarray) -> np.ndarray:
+        if self._drawn == self.DRAW_CHUNK:
+            self._draw_chunk()
+        j = self._drawn
+        self._drawn = j + 1
+        return self._steps(tree.nodes[i_near][None], x_rand[None], slice(j, j + 1))[0][0]
+
+    def propose_chunk(self, tree: SearchTree, nears: np.ndarray, x_rands: np.ndarray) -> np.ndarray | None:
+        self._draw_chunk()
+        points, pulled = self._steps(tree.nodes[nears], x_rands, slice(0, len(nears)))
+        if self.frontier:   # a pulled step is retaken if its cell is reached before its iteration
+            self._chunk_points, self._chunk_pulled = points, pulled
+        return points
+
+    def reuse(self, j: int) -> bool:
+        if self.frontier and self._chunk_pulled[j] \
+                and self.reached[self.field.cells(self._chunk_points[j])]:
+            return False     # its cell was reached during the chunk: propose() refuses that pull now
+        self._drawn += 1     # iteration j's draws are spent
+        return True
+
+    def node_added(self, tree: SearchTree, i: int) -> None:
+        if self.frontier:
+            self.reached[self.field.cells(tree.nodes[i])] = True
 
 
 class ModelSteer(Steer):
@@ -221,6 +324,12 @@ class ModelSteer(Steer):
         self.rng = rng
         self.problem = problem
         self.time_s = 0.0   # per plan, from the first propose (the planner's clock starts after bind)
+        self.field_time_s = 0.0
+        observer = self.model.observer
+        if isinstance(observer, FieldObserver) and observer.cue:   # the field first, timed on its own
+            t0 = time.perf_counter()
+            observer.distance_field(problem, step_size)
+            self.field_time_s = time.perf_counter() - t0
         root = np.asarray(self.model.initial_state(problem, step_size=step_size), dtype=float)
         self.tree = tree
         self.states = np.empty((len(tree.costs), root.shape[0]))

@@ -608,14 +608,14 @@ def square_symmetries(size: int, channels: int = 1) -> list[tuple[np.ndarray, np
 
 
 def _transform(seq: np.ndarray, m: np.ndarray, gather: np.ndarray) -> np.ndarray:
-    """One sequence turned by a square symmetry: its steps, its patches and the way to the
-    goal (the two features after the patches, if any)."""
+    """One sequence turned by a square symmetry: its steps, its patches and the vectors after
+    the patches (the way to the goal, the field's way), if any."""
     out = np.empty_like(seq)
     out[:, :2] = seq[:, :2] @ m.T
     n = 2 + len(gather)
     out[:, 2:n] = seq[:, 2:n][:, gather]
-    if seq.shape[1] > n:
-        out[:, n:] = seq[:, n:] @ m.T
+    if seq.shape[1] > n:   # the way to the goal and the field's way: 2-D vectors, turned alike
+        out[:, n:] = (seq[:, n:].reshape(len(seq), -1, 2) @ m.T).reshape(len(seq), -1)
     return out
 
 
