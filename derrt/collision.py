@@ -2,12 +2,16 @@
 
 One interface, :class:`CollisionChecker`, answers two questions in batches:
 is a state valid, and is a straight motion valid. A motion is checked *exactly*
-as the swept disc (a capsule), never by sampling points along it. Three backends:
+as the swept disc (a capsule), never by sampling points along it. Four backends:
 
-- :class:`GeosChecker` (``"geos"``, and ``"auto"``) -- GEOS through shapely: the
-  distance from each point or segment to the prepared union of the obstacles. The
-  fastest at every batch size and map size measured (docs/benchmarks.md), so it is
-  the default.
+- :class:`GeosChecker` (``"geos"``, and ``"auto"`` for polygons or a disc robot) -- GEOS
+  through shapely: the distance from each point or segment to the prepared union of the
+  obstacles. The fastest on polygon worlds at every batch size measured
+  (docs/benchmarks.md).
+- :class:`GridChecker` (``"grid"``, and ``"auto"`` for a point robot on an occupancy
+  grid) -- the cells themselves: a segment collides iff an end point or a crossing with
+  a grid line touches a blocked cell. A batch is a few array operations, 2-4x faster
+  than GEOS on a 512 x 512 maze, whose outline has thousands of vertices.
 - :class:`VectorChecker` -- pure NumPy: obstacle boundaries become an edge list, a
   motion collides iff it starts inside an obstacle or passes within
   ``robot_radius`` of an edge. A batch of m motions is one vectorised computation.
@@ -33,7 +37,7 @@ from shapely.geometry import MultiPolygon
 from .exceptions import InvalidInputError
 from .world import World
 
-BACKENDS = ("auto", "vector", "fcl", "geos")
+BACKENDS = ("auto", "vector", "fcl", "geos", "grid")
 #: Contact tolerance, as a fraction of the world's diagonal: a disc closer than
 #: ``robot_radius + CONTACT_TOL * diagonal`` to an obstacle collides. It makes
 #: touching a collision in both backends despite float rounding, and keeps FCL (whose
@@ -83,8 +87,10 @@ class CollisionChecker(ABC):
         if ok.ndim == 0:
             ok = np.full(m, bool(ok))
         if self._has_obstacles and ok.any():
-            a2 = np.broadcast_to(a, (m, a.shape[-1]))
-            b2 = np.broadcast_to(b, (m, b.shape[-1]))
+            a2 = a if a.ndim == 2 else np.broadcast_to(a, (m, a.shape[-1]))
+            b2 = b if b.ndim == 2 else np.broadcast_to(b, (m, b.shape[-1]))
+            if ok.all():     # the usual case: no masking
+                return self._motions_clear(a2, b2)
             ok[ok] = self._motions_clear(a2[ok], b2[ok])
         return ok
 
@@ -123,9 +129,14 @@ class CollisionChecker(ABC):
 
 
 def make_checker(world: World, robot_radius: float = 0.0, backend: str = "auto") -> CollisionChecker:
-    """The collision checker named ``backend`` (one of :data:`BACKENDS`; ``"auto"`` is GEOS)."""
+    """The collision checker named ``backend`` (one of :data:`BACKENDS`). ``"auto"`` is the grid
+    backend for a point robot on a world built from an occupancy grid, GEOS otherwise."""
+    if backend == "auto" and world.grid is not None and robot_radius == 0:
+        return GridChecker(world, robot_radius)
     if backend in ("auto", "geos"):
         return GeosChecker(world, robot_radius)
+    if backend == "grid":
+        return GridChecker(world, robot_radius)
     if backend == "vector":
         return VectorChecker(world, robot_radius)
     if backend == "fcl":
@@ -226,6 +237,73 @@ class GeosChecker(CollisionChecker):
 
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return ~shapely.dwithin(self._union, shapely.linestrings(np.stack([a, b], axis=1)), self._clearance)
+
+
+# --------------------------------------------------------------------------------------
+# Grid backend
+# --------------------------------------------------------------------------------------
+class GridChecker(CollisionChecker):
+    """A point robot on an occupancy-grid world, checked against the cells themselves.
+
+    A closed segment touches a closed cell box exactly when one of its end points, or one
+    of the points where it crosses a grid line, lies in that box: the segment can only
+    pass from one cell into another across a line. So a batch of motions is one
+    vectorised pass over those points (about ``2 x length / cell`` per motion), each
+    looking up the up-to-four cells it touches (within the contact tolerance) in the
+    grid -- no geometry of the obstacles' outline at all, which on a 512 x 512 maze has
+    thousands of vertices. Contact within :data:`CONTACT_TOL` of the diagonal collides,
+    as in every backend (between 0.7 and 1 times it at a cell's corner, where the others
+    measure Euclidean distance). Single motions, the planner's per-iteration call, go to
+    GEOS, whose one check costs less than a vectorised pass. ``"auto"`` picks this backend
+    for a grid world and a point robot.
+    """
+
+    def __init__(self, world: World, robot_radius: float = 0.0) -> None:
+        super().__init__(world, robot_radius)
+        if world.grid is None or self.robot_radius != 0.0:
+            raise InvalidInputError("the grid backend checks a point robot (robot_radius=0) on a world built "
+                                    "from an occupancy grid; use 'geos' otherwise")
+        grid = world.grid
+        blocked = np.zeros((grid.shape[0] + 2, grid.shape[1] + 2), dtype=bool)   # a free border
+        blocked[1:-1, 1:-1] = grid
+        self._blocked = blocked
+        self._scale = 1.0 / float(world.cell_size)
+        self._tol = CONTACT_TOL * world.diagonal * self._scale      # in cells
+        self._single = GeosChecker(world, robot_radius)
+
+    def _touch(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether the points (x, y), in cells from the lower corner, touch a blocked cell (a point
+        on a grid line touches the cells on both sides of it)."""
+        t, b = self._tol, self._blocked
+        c0, c1 = np.floor(x - t).astype(np.intp) + 1, np.floor(x + t).astype(np.intp) + 1
+        r0, r1 = np.floor(y - t).astype(np.intp) + 1, np.floor(y + t).astype(np.intp) + 1
+        return b[r0, c0] | b[r0, c1] | b[r1, c0] | b[r1, c1]
+
+    def _states_clear(self, p: np.ndarray) -> np.ndarray:
+        u = (p - self._low) * self._scale
+        return ~self._touch(u[:, 0], u[:, 1])
+
+    def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        m = len(a)
+        ua, ub = (a - self._low) * self._scale, (b - self._low) * self._scale
+        d = ub - ua
+        first = np.ceil(np.minimum(ua, ub))
+        moving = d != 0.0
+        count = np.where(moving, np.floor(np.maximum(ua, ub)) - first + 1.0, 0.0).astype(np.intp).ravel()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope = (d[:, ::-1] / d).ravel()          # per (motion, axis): the other coordinate per unit
+        # every crossing with a line x = k (axis 0) or y = k (axis 1), as rows of (motion, axis)
+        row = np.repeat(np.arange(2 * m), count)
+        line = first.ravel()[row] + (np.arange(len(row)) - np.repeat(np.cumsum(count) - count, count))
+        other = ua[:, ::-1].ravel()[row] + (line - ua.ravel()[row]) * slope[row]
+        on_x = (row & 1) == 0
+        x = np.concatenate([ua[:, 0], ub[:, 0], np.where(on_x, line, other)])
+        y = np.concatenate([ua[:, 1], ub[:, 1], np.where(on_x, other, line)])
+        motion = np.concatenate([np.arange(m), np.arange(m), row >> 1])
+        return np.bincount(motion[self._touch(x, y)], minlength=m) == 0
+
+    def _motion_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
+        return self._single._motion_clear(a, b)
 
 
 #: Edges per broad-phase group in :class:`VectorChecker`.

@@ -240,6 +240,12 @@ class NearestLookahead:
         (``nearest(j)`` differs only where a point added since is nearer)."""
         return self._idx
 
+    @property
+    def snapshot_d2(self) -> np.ndarray:
+        """Each query's squared distance to its :attr:`at_snapshot` point: a point added since is
+        the nearest (``nearest(j)``) exactly when it is strictly nearer than this."""
+        return self._d2
+
     def nearest(self, j: int) -> int:
         """Index of the point nearest to ``queries[j]`` in the index as it is now."""
         n = len(self._index)

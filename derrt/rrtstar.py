@@ -270,14 +270,30 @@ class RRTStar:
             guess = lookahead.at_snapshot[:m]
             guess_new = steer.propose_chunk(tree, guess, x_rands[:m])
             if guess_new is not None:
-                guess_ok = checker.motions_valid(tree.nodes[guess], guess_new).tolist()
-                guess = guess.tolist()
-            for j in range(m):
+                guess_ok = checker.motions_valid(tree.nodes[guess], guess_new)
+                # iterations whose guessed node still holds and whose guessed motion is rejected
+                # change nothing but the counters: runs of them are skipped in one step
+                skippable = ~guess_ok
+                snapshot_d2 = lookahead.snapshot_d2[:m]
+                guess_ok, guess = guess_ok.tolist(), guess.tolist()
+            j = 0
+            while j < m:
                 if deadline is not None and time.perf_counter() > deadline:
                     break
                 if samples == next_checkpoint:   # the state after `samples` iterations
                     record.append(self._checkpoint(samples, goal_nodes, valid, rejected))
                     next_checkpoint = pending.pop() if pending else -1
+                if guess_new is not None and skippable[j]:
+                    ahead = skippable[j:]
+                    end = m if ahead.all() else j + int(ahead.argmin())
+                    if next_checkpoint > samples:
+                        end = min(end, j + next_checkpoint - samples)
+                    stop = steer.reuse_until(j, end)
+                    samples += stop - j
+                    rejected += stop - j
+                    if stop > j:
+                        j = stop
+                        continue
                 samples += 1
                 i_near = lookahead.nearest(j)
                 x_near = tree.nodes[i_near]
@@ -286,6 +302,7 @@ class RRTStar:
                 else:
                     x_new = steer.propose(tree, i_near, x_rands[j])
                     ok = motion_valid(x_near, x_new)
+                j += 1
                 if not ok:
                     rejected += 1
                     continue
@@ -298,6 +315,9 @@ class RRTStar:
                 parent, cost = self._choose_parent(near, dist, i_near, d_near, x_new)
                 i_new = tree.add(x_new, parent, cost)
                 index.add(x_new)
+                if guess_new is not None and j < m:   # later samples nearer the new node are no longer skippable
+                    rest = x_new - x_rands[j:m]
+                    skippable[j:] &= np.einsum("ij,ij->i", rest, rest) >= snapshot_d2[j:]
                 if tracks:
                     steer.node_added(tree, i_new)
                 d = x_new[:g] - goal
@@ -310,12 +330,11 @@ class RRTStar:
                 if d2 < closest_d2:
                     closest, closest_d2 = i_new, d2
                 self._rewire(i_new, cost, near, dist)
-            else:
-                if self.on_progress is not None:
-                    best = float(tree.costs[np.asarray(goal_nodes)].min()) if goal_nodes else math.inf
-                    self.on_progress(samples, best)
-                continue
-            break  # the deadline passed
+            if j < m:
+                break  # the deadline passed
+            if self.on_progress is not None:
+                best = float(tree.costs[np.asarray(goal_nodes)].min()) if goal_nodes else math.inf
+                self.on_progress(samples, best)
 
         elapsed = time.perf_counter() - t0
         if samples == next_checkpoint:

@@ -78,6 +78,20 @@ class Steer:
         (its node still the nearest; the planner has checked that)."""
         return True
 
+    def reuse_until(self, start: int, stop: int) -> int:
+        """Spend iterations ``start, start + 1, ...`` of the chunk on their batched proposals for
+        as long as :meth:`reuse` agrees, and return the first it refuses (``stop`` if none).
+
+        The planner asks this for a run of iterations whose proposals it will reject (their
+        nearest node still holds and their motion is invalid): nothing changes the tree or
+        the steer's state between them, so a steer can answer for the whole run at once."""
+        if type(self).reuse is Steer.reuse:
+            return stop
+        for j in range(start, stop):
+            if not self.reuse(j):
+                return j
+        return stop
+
     def node_added(self, tree: SearchTree, i: int) -> None:
         """Node ``i`` was just added under ``tree.parents[i]``."""
 
@@ -209,6 +223,15 @@ class CueSteer(Steer):
             return False     # its cell was reached during the chunk: propose() refuses that pull now
         self._drawn += 1     # iteration j's draws are spent
         return True
+
+    def reuse_until(self, start: int, stop: int) -> int:
+        if self.frontier:
+            ends = self.field.cells(self._chunk_points[start:stop])
+            refused = self._chunk_pulled[start:stop] & self.reached[ends]
+            if refused.any():
+                stop = start + int(refused.argmax())
+        self._drawn += stop - start
+        return stop
 
     def node_added(self, tree: SearchTree, i: int) -> None:
         if self.frontier:
@@ -461,6 +484,7 @@ class ModelSteer(Steer):
         points = candidates[np.arange(m), chosen]
         self.dirty[nears] = False
         self._chunk = (nears.tolist(), points, scored.tolist(), next_states)
+        self._chunk_arrays = (nears, scored)
         self.time_s += time.perf_counter() - t0
         return points
 
@@ -472,6 +496,15 @@ class ModelSteer(Steer):
         self._drawn += 1     # iteration j's draws are spent
         self._pending = (i, points[j], next_states[j] if scored[j] and next_states is not None else None)
         return True
+
+    def reuse_until(self, start: int, stop: int) -> int:
+        nears, scored = self._chunk_arrays
+        moved = scored[start:stop] & self.dirty[nears[start:stop]]
+        if moved.any():
+            stop = start + int(moved.argmax())
+        self._drawn += stop - start
+        self._pending = None     # a rejected proposal leaves no node to take its state
+        return stop
 
     def _refresh(self, nodes: np.ndarray) -> None:
         """Bring the states of ``nodes`` up to date: the stale ones and their stale ancestors,

@@ -42,6 +42,11 @@ class CountingSteer(ModelSteer):
         self.reused += held
         return held
 
+    def reuse_until(self, start, stop):   # the planner's runs of rejected proposals
+        held = super().reuse_until(start, stop)
+        self.reused += held - start
+        return held
+
 
 @pytest.mark.parametrize("name", sorted(CASES))
 @settings(max_examples=3)

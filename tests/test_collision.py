@@ -128,3 +128,47 @@ def test_backends_are_exact_at_any_scale(scale, backend):
     assert np.array_equal(c.motions_valid(a, b), _reference(world, 0.5 * scale, a, b))
     inside = np.array([[8.5, 3.0], [9.0, 11.0]]) * scale          # wholly inside the wall
     assert not c.motions_valid(inside[:1], inside[1:]).any()
+
+
+# -- the grid backend ------------------------------------------------------------------------
+
+
+def _grid_world(seed: int, shape=(24, 30), density=0.25, resolution=0.5, origin=(-3.0, 2.0)) -> World:
+    rng = np.random.default_rng(seed)
+    return World.from_occupancy(rng.random(shape) < density, resolution=resolution, origin=origin)
+
+
+@given(seed=st.integers(0, 5000), length=st.sampled_from([0.3, 2.0, 9.0]))
+def test_the_grid_backend_agrees_with_geos_on_random_motions(seed, length):
+    world = _grid_world(seed)
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(world.low - 0.5, world.high + 0.5, (300, 2))
+    angle = rng.uniform(0, 2 * np.pi, 300)
+    b = a + length * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    grid, geos = make_checker(world, 0.0, "grid"), make_checker(world, 0.0, "geos")
+    assert np.array_equal(grid.motions_valid(a, b), geos.motions_valid(a, b))
+    assert np.array_equal(grid.states_valid(a), geos.states_valid(a))
+    assert isinstance(make_checker(world, 0.0), type(grid))            # "auto" on a grid world
+    assert not isinstance(make_checker(world, 0.1), type(grid))        # a disc robot: GEOS
+
+
+def test_the_grid_backend_counts_touching_a_cell_as_collision():
+    grid = np.zeros((6, 6), bool)
+    grid[2, 2] = True                                  # the cell [2, 3] x [2, 3]
+    c = make_checker(World.from_occupancy(grid), 0.0, "grid")
+    a = np.array([[1.0, 4.0], [0.5, 2.5], [3.0, 0.5], [0.5, 0.5], [0.5, 0.5], [2.0, 0.5], [2.5, 3.0]])
+    b = np.array([[3.0, 2.0], [1.99, 2.5], [3.0, 5.5], [4.5, 1.5], [2.0, 2.0], [2.0, 5.5], [2.5, 3.0]])
+    #   corner (2, 3) on the diagonal / stops short / along the right side / clear below /
+    #   ends on the corner (2, 2) / along the left side / a point on the top edge
+    assert c.motions_valid(a, b).tolist() == [False, True, False, True, False, False, False]
+    assert c.states_valid(np.array([[2.0, 2.0], [3.0, 3.0], [2.5, 2.5], [1.999, 2.5], [3.5, 3.5]])).tolist() \
+        == [False, False, False, True, True]
+    single = [c.motion_valid(x, y) for x, y in zip(a, b)]
+    assert single == c.motions_valid(a, b).tolist()
+
+
+def test_the_grid_backend_refuses_what_it_cannot_check():
+    with pytest.raises(InvalidInputError, match="grid"):
+        make_checker(World([(0, 1), (0, 1)], [box(0.2, 0.2, 0.4, 0.4)]), 0.0, "grid")
+    with pytest.raises(InvalidInputError, match="robot_radius=0"):
+        make_checker(_grid_world(0), 0.5, "grid")

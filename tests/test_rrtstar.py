@@ -367,3 +367,43 @@ def test_progress_is_reported_after_every_chunk_and_never_changes_the_plan():
     assert np.array_equal(r.tree.nodes, again.tree.nodes)
     with pytest.raises(derrt.InvalidTypeError, match="on_progress must be a callable"):
         derrt.plan(problem, max_samples=10, on_progress=3)
+
+
+class EveryOtherSteer(Steer):
+    """The classic steer, but it keeps only every other batched proposal (the rest are retaken
+    one by one): the planner's runs of rejected moves must ask ``reuse`` for each."""
+
+    def reuse(self, j):
+        return j % 2 == 0
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_runs_of_rejected_moves_skip_to_the_same_tree(seed):
+    # a maze of walls with one gap each, a point robot (the grid backend): most moves are rejected,
+    # and the planner skips runs of them at once; the tree and every checkpoint must be the
+    # sample-by-sample loop's
+    grid = np.zeros((40, 40), bool)
+    for k, row in enumerate(range(5, 39, 5)):
+        grid[row, :] = True
+        grid[row, (1, 2) if k % 2 else (37, 38)] = False
+    problem = derrt.Problem(derrt.World.from_occupancy(grid), (2.5, 2.5), (37.5, 37.5), goal_radius=1.0)
+    checkpoints = tuple(range(7, 1500, 61))
+    runs = {name: derrt.plan(problem, max_samples=1500, seed=seed, step_size=3.0, steer=steer,
+                             checkpoints=checkpoints)
+            for name, steer in (("batched", Steer()), ("one by one", OneByOneSteer()),
+                                ("every other", EveryOtherSteer()))}
+    first = runs["batched"]
+    assert first.stats.rejected_moves > 2 * first.stats.valid_moves
+
+    def states(r):
+        return [(c.samples, c.cost, c.valid_moves, c.rejected_moves, c.nodes) for c in r.stats.checkpoints]
+
+    for name, r in runs.items():
+        np.testing.assert_array_equal(r.tree.nodes, first.tree.nodes, err_msg=name)
+        np.testing.assert_array_equal(r.tree.parents, first.tree.parents, err_msg=name)
+        assert states(r) == states(first), name
+    for c in first.stats.checkpoints[::6]:
+        short = derrt.plan(problem, max_samples=c.samples, seed=seed, step_size=3.0)
+        assert (c.valid_moves, c.rejected_moves, c.nodes, c.cost) == \
+            (short.stats.valid_moves, short.stats.rejected_moves, short.stats.nodes, short.cost)
+        assert c.valid_moves + c.rejected_moves == c.samples
