@@ -3,9 +3,10 @@
 On the same instances, at equal samples and at equal wall-clock time:
 - derrt: RRT*, Informed RRT* (``plan(informed=True)``), DeRRT* (the family's shipped
   model at its carried settings) and DeRRT* with informed sampling;
-- OMPL (optional, ``--ompl-python PY``: a Python with OMPL's bindings and shapely, never
-  a dependency of derrt): RRT*, Informed RRT*, BIT* and RRT-Connect, run by
-  ``benchmarks/ompl_runner.py`` with the same geometry, range and goal region. BIT*
+- OMPL at native speed (optional, ``--native``; never a dependency of derrt): RRT*,
+  Informed RRT*, BIT* and RRT-Connect, run by ``benchmarks/ompl_native.py`` (C++ against
+  the system's OMPL, ``apt-get install libompl-dev cmake g++``) with derrt's exact
+  geometry, range and goal region, every solution path checked by derrt's checker. BIT*
   and RRT-Connect have no one-sample iteration, so they run at equal time only;
   RRT-Connect stops at its first path.
 
@@ -18,23 +19,20 @@ Families (fixed seeds; planner seed = instance number):
   apart, seed 0), step 4, 20,000 samples / 1.5 s, model ``occupancy_gru`` (trained on
   procedural maps only; ``benchmarks/maps.py`` has the fuller comparison on these maps).
 
-Every derrt run plans in this process's workers (joblib, ``--jobs``); OMPL runs in
-``--jobs`` subprocesses at the same time as nothing else, so each side has the same
-cores. Times are wall-clock times of the planning loop (derrt's ``Stats.time_s``,
-OMPL's ``solve``), setup excluded on both sides.
+derrt runs in this process's workers (joblib, ``--jobs``), then OMPL in ``--jobs``
+processes, each side with the same cores to itself. Times are wall-clock from the
+call, setup included, on both sides (derrt's ``time_limit`` covers its setup; the
+native runner's clock starts before OMPL's setup).
 
-    python benchmarks/classical.py                                   # derrt's planners only
-    python benchmarks/classical.py --ompl-python /tmp/ompl/bin/python
-    python benchmarks/classical.py --quick                           # a few instances each
+    python benchmarks/classical.py                 # derrt's planners only
+    python benchmarks/classical.py --native        # and OMPL's, natively
+    python benchmarks/classical.py --quick         # a few instances each
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -57,7 +55,6 @@ from derrt.envs import bug_trap, narrow_passage
 
 RESULTS = Path(__file__).resolve().parent / "results"
 MAPS = DEV_MAPS
-RUNNER = Path(__file__).resolve().parent / "ompl_runner.py"
 #: family: (instances, step, samples, seconds, model)
 FAMILIES = {"narrow passage": (50, 6.0, 600, 0.1, "narrow_passage_gru"),
             "bug trap": (30, 4.0, 4000, 0.5, "bug_trap_gru"),
@@ -112,37 +109,29 @@ def run_derrt(family: str, i: int, planner: str, budget: str, queries) -> dict:
         r = derrt.plan(p, max_samples=10_000_000, time_limit=seconds, **kwargs)
     return {"family": family, "instance": i, "planner": planner, "budget": budget,
             "amount": samples if budget == "samples" else seconds, "solved": int(r.solved),
-            "cost": r.cost if r.solved else None, "time_s": r.stats.time_s, "samples": r.stats.samples}
+            "cost": r.cost if r.solved else None, "time_s": r.stats.time_s + r.stats.setup_time_s,
+            "samples": r.stats.samples, "first_time_s": r.stats.first_solution_time}
 
 
-def run_ompl(python: str, families: dict, queries, jobs: int) -> list[dict]:
-    instances, runs = [], []
+def run_native(families: dict, queries, jobs: int) -> list[dict]:
+    """OMPL's planners on every family's instances, natively, ``jobs`` processes at once."""
+    import ompl_native
+
+    problems, steps, runs, where = [], [], [], []
     for family, n in families.items():
         _, step, samples, seconds, _ = FAMILIES[family]
         for i in range(n):
-            p = problem(family, i, queries)
-            instances.append({"family": family, "id": i, "bounds": p.world.bounds.tolist(),
-                              "obstacles": p.world.to_dict()["obstacles"], "start": p.start.tolist(),
-                              "goal": p.goal.tolist(), "goal_radius": p.goal_radius,
-                              "robot_radius": p.robot_radius, "step": step, "seed": i})
+            problems.append(problem(family, i, queries))
+            steps.append(step)
+            k = len(problems) - 1
             for planner in OMPL:
-                if planner in ("RRTstar", "InformedRRTstar"):
-                    runs.append({"instance": len(instances) - 1, "planner": planner, "budget": "samples",
-                                 "amount": samples})
-                runs.append({"instance": len(instances) - 1, "planner": planner, "budget": "time",
-                             "amount": seconds})
-    rows: list[dict] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        procs = []
-        for w in range(jobs):
-            job, out = Path(tmp) / f"jobs{w}.json", Path(tmp) / f"rows{w}.json"
-            job.write_text(json.dumps({"instances": instances, "runs": runs[w::jobs]}))
-            procs.append((subprocess.Popen([python, str(RUNNER), str(job), str(out)]), out))
-        for proc, out in procs:
-            if proc.wait() != 0:
-                raise SystemExit(f"the OMPL runner failed (exit {proc.returncode})")
-            rows.extend(json.loads(out.read_text()))
-    return rows
+                if planner in ompl_native.PER_SAMPLE:
+                    runs.append(ompl_native.Run(k, planner, "samples", samples, i))
+                    where.append((family, i))
+                runs.append(ompl_native.Run(k, planner, "time", seconds, i))
+                where.append((family, i))
+    rows = ompl_native.run_native(problems, steps, runs, jobs)
+    return [ompl_native.native_row(row, r, family, i) for row, r, (family, i) in zip(rows, runs, where)]
 
 
 def table(rows: list[dict], family: str, budget: str) -> list[str]:
@@ -157,8 +146,9 @@ def table(rows: list[dict], family: str, budget: str) -> list[str]:
     what = f"{amount:,} samples" if budget == "samples" else f"{amount:g} s"
     lines = [f"**{family}, {what}** ({n} instances; cost on the {len(common)} that every optimising "
              "planner solved, mean ± 95% t-interval):", "",
-             "| planner | solved | cost (all solved by each) | cost (common) | median time | median samples |",
-             "|---|---:|---:|---:|---:|---:|"]
+             "| planner | solved | cost (all solved by each) | cost (common) | first solution, median [IQR] | "
+             "median time | median samples |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
     for p in planners:
         runs = [by[p][i] for i in range(n) if i in by[p]]
         k = sum(r["solved"] for r in runs)
@@ -166,8 +156,11 @@ def table(rows: list[dict], family: str, budget: str) -> list[str]:
         solved_costs = [r["cost"] for r in runs if r["solved"]]
         common_costs = [by[p][i]["cost"] for i in common if by[p][i]["solved"]]
         samples = [r["samples"] for r in runs if r["samples"] is not None]
+        firsts = [1000 * r["first_time_s"] for r in runs if r["solved"] and r.get("first_time_s") is not None]
+        first = f"{np.median(firsts):.1f} ms [{np.percentile(firsts, 25):.1f}–{np.percentile(firsts, 75):.1f}]" \
+            if firsts else "—"
         lines.append(f"| {p} | {k}/{len(runs)} ({100 * lo:.0f}–{100 * hi:.0f}%) | {fmt(*mean_ci(solved_costs))} "
-                     f"| {fmt(*mean_ci(common_costs)) if p != 'OMPL RRTConnect' else '—'} "
+                     f"| {fmt(*mean_ci(common_costs)) if p != 'OMPL RRTConnect' else '—'} | {first} "
                      f"| {1000 * float(np.median([r['time_s'] for r in runs])):.0f} ms "
                      f"| {int(np.median(samples)) if samples else '—'} |")
     return lines + [""]
@@ -175,7 +168,7 @@ def table(rows: list[dict], family: str, budget: str) -> list[str]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ompl-python", help="a Python with OMPL's bindings and shapely, to run OMPL's planners too")
+    ap.add_argument("--native", action="store_true", help="also run OMPL's planners natively (needs libompl-dev)")
     ap.add_argument("--quick", action="store_true", help="4 instances per family")
     ap.add_argument("--families", default=",".join(FAMILIES), help="comma-separated subset of the families")
     ap.add_argument("--jobs", type=int, default=2)
@@ -191,14 +184,14 @@ def main() -> int:
     calls = [(f, i, p, b, queries) for f, n in families.items() for b in ("samples", "time") for p in DERRT
              for i in range(n)]
     rows = parallel(run_derrt, calls, args.jobs, "classical (derrt)")
-    if args.ompl_python:
-        rows += run_ompl(args.ompl_python, families, queries, args.jobs)
+    if args.native:
+        rows += run_native(families, queries, args.jobs)
     elapsed = time.perf_counter() - t0
     suffix = "_quick" if args.quick else ""
     RESULTS.mkdir(exist_ok=True)
     save_rows(RESULTS / f"classical{suffix}.csv", rows, args.ompl_log, elapsed)
     cmd = "python benchmarks/classical.py" + (" --quick" if args.quick else "") + \
-        (" --ompl-python PY" if args.ompl_python else "")
+        (" --native" if args.native else "")
     lines = ["# derrt's planners beside the classical ones", "",
              f"`{cmd}` ({elapsed:.0f} s, {args.jobs} processes). Maps are the development set "
              "(validation), the other families test instances.", ""]

@@ -99,6 +99,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default=None,
                    help="plan with DeRRT*: a shipped model's name (e.g. narrow_passage_gru) or a model file; "
                         "its carried settings apply unless --k/--classic-weight/--mode/--step-size are given")
+    p.add_argument("--cue", action="store_true",
+                   help="RRT* with its steer pulled along the way around the obstacles (derrt.CueSteer: the "
+                        "geodesic distance-to-goal field, computed within the plan's time); not with --model")
     p.add_argument("--k", type=int, default=None, help="DeRRT* candidates per expansion (default: the model's)")
     p.add_argument("--classic-weight", type=float, default=None,
                    help="DeRRT* weight of the classic steer in the mixture, 0-1 (default: the model's)")
@@ -115,8 +118,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--goal-bias", type=float, default=0.05,
                    help="probability that an iteration samples the goal instead of a uniform point, 0-1 "
                         "(default 0.05)")
-    p.add_argument("--collision", choices=("auto", "geos", "vector", "fcl"), default="auto",
-                   help="collision backend (default auto: GEOS)")
+    p.add_argument("--collision", choices=("auto", "geos", "grid", "vector", "fcl"), default="auto",
+                   help="collision backend (default auto: the grid's cells for a point robot on a map, else GEOS)")
     p.add_argument("--informed", action="store_true",
                    help="Informed RRT*: once a path exists, sample only where it can be improved")
     p.add_argument("--out", default=None,
@@ -236,13 +239,18 @@ def _plan(args: argparse.Namespace) -> int:
         if any(v is not None for v in settings.values()):
             raise InvalidInputError("--k, --classic-weight and --mode configure DeRRT*: give --model too")
         step = args.step_size if args.step_size is not None else step
+        steer = None
+        if args.cue:
+            from .steering import CueSteer
+
+            steer = CueSteer()
         with _Progress(args) as progress:
-            result = plan(problem, step_size=step, on_progress=progress.update, **common)
+            result = plan(problem, step_size=step, on_progress=progress.update, steer=steer, **common)
     else:   # the model's carried step size unless --step-size is given
-        model = _load_model(args.model)
-        in_cells = _in_cells(args.model, model, problem)
-        if in_cells:   # a map in other units: the flags that plan in cells (plan() would refuse it too)
-            raise InvalidInputError(in_cells)
+        if args.cue:
+            raise InvalidInputError("--cue is RRT*'s steer pulled along the distance field; a --model steers "
+                                    "instead (occupancy_cue_gru reads the same field): give one of them")
+        model = _load_model(args.model)   # a map in other units than the model's cells: plan() converts
         with _Progress(args) as progress:
             result = plan(problem, model=model, step_size=args.step_size, on_progress=progress.update,
                           **common, **settings)
@@ -269,23 +277,6 @@ def _plan(args: argparse.Namespace) -> int:
               + (" or --time-limit" if args.time_limit is not None else ""), file=sys.stderr)
         return EXIT_NO_SOLUTION
     return EXIT_OK
-
-
-def _in_cells(name: str, model, problem: Problem) -> str:
-    """If ``model`` watches a raster at another cell size than the map's, the flags that plan in its
-    cells (``--resolution 1 --origin 0 0``, and every length given in cells); else ""."""
-    from .observers import RasterObserver
-
-    cell = problem.world.cell_size
-    if not isinstance(model.observer, RasterObserver) or cell is None \
-            or math.isclose(cell, model.observer.resolution, rel_tol=1e-9):
-        return ""
-    res = model.observer.resolution
-    origin = "" if not problem.world.low.any() else \
-        f", after subtracting the origin {', '.join(f'{v:g}' for v in problem.world.low)} from --start and --goal"
-    return (f"--model {name} watches the map at {res:g} unit{'' if res == 1 else 's'} per cell and this map has "
-            f"{cell:g} units per cell: use --resolution {res:g} --origin 0 0 to plan in cells, and give --start, "
-            f"--goal (and any --goal-radius/--robot-radius/--step-size) in cells: map units / {cell:g}{origin}")
 
 
 def _in_collision(problem: Problem, status: Status, backend: str) -> str:

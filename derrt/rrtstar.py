@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .seam import check_mode
 from .steering import Steer
 from .tree import SearchTree
+from .world import World
 
 #: Default steering range as a fraction of the world's diagonal (OMPL's default range is 0.2x the maximum extent).
 STEP_FRACTION = 0.2
@@ -170,7 +171,12 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         raise InvalidTypeError(f"checker must be a derrt CollisionChecker, got {type(checker).__name__}")
     if checker is not None and checker.world.dim != problem.dim:
         raise InvalidInputError(f"the checker's world has dim {checker.world.dim}, the problem dim {problem.dim}")
+    cells = ModelCells.of(steer, problem) if checker is None else None
     step = config.step_size
+    if cells is not None:   # a grid map drawn in other units than the model's raster: plan in its cells
+        problem, step = cells.problem, None if step is None else step * cells.scale
+        if on_progress is not None:
+            on_progress = cells.progress(on_progress)
     if step is None:   # a model steers in the steps it was tuned with
         step = steer.preferred_step_size()
     if step is None:
@@ -178,7 +184,63 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     with single_threaded():
         if checker is None:
             checker = make_checker(problem.world, problem.robot_radius, collision)
-        return RRTStar(problem, checker, steer, step, config, on_progress).solve(started)
+        result = RRTStar(problem, checker, steer, step, config, on_progress).solve(started)
+    return result if cells is None else cells.back(result)
+
+
+@dataclass(frozen=True)
+class ModelCells:
+    """A grid map in other units than the raster a model watches (a ROS map in metres, 0.05 per
+    cell, and a model trained at one cell per unit), planned in the model's units: the same
+    grid at the model's resolution with its corner at the origin, every point and length
+    scaled alike, and the result scaled back. The model's steps, patches and carried step size
+    mean what they meant in training; the caller sees the map's own units throughout."""
+
+    problem: Problem        # the query in the model's units
+    scale: float            # model units per map unit
+    low: np.ndarray         # the map's corner, in map units
+
+    @classmethod
+    def of(cls, steer: Steer, problem: Problem) -> ModelCells | None:
+        from .observers import RasterObserver
+        from .steering import ModelSteer
+
+        world = problem.world
+        if not isinstance(steer, ModelSteer) or not isinstance(steer.model.observer, RasterObserver) \
+                or world.cell_size is None or problem.dim != 2:
+            return None
+        res = float(steer.model.observer.resolution)
+        if math.isclose(world.cell_size, res, rel_tol=1e-9):
+            return None
+        kept = world.__dict__.setdefault("_in_model_units", {})
+        if res not in kept:   # built once per map and resolution (the grid's rectangles)
+            kept[res] = World.from_occupancy(world.grid, resolution=res)
+        scale = res / world.cell_size
+        low = world.low.copy()
+
+        def points(x):
+            return None if x is None else (np.asarray(x, dtype=float) - low) * scale
+
+        agents = None if problem.agents is None else np.concatenate(
+            [points(problem.agents[:, :2]), problem.agents[:, 2:] * scale], axis=1)
+        scaled = Problem(kept[res], points(problem.start), points(problem.goal),
+                         goal_radius=problem.goal_radius * scale, robot_radius=problem.robot_radius * scale,
+                         landmarks=points(problem.landmarks), agents=agents)
+        return cls(scaled, scale, low)
+
+    def progress(self, on_progress: Callable[[int, float], object]) -> Callable[[int, float], object]:
+        return lambda samples, best: on_progress(samples, best / self.scale)
+
+    def back(self, result: PlanResult) -> PlanResult:
+        """The result in the map's units: points, costs and distances scaled back."""
+        s = 1.0 / self.scale
+        tree = result.tree
+        stats = replace(result.stats, checkpoints=tuple(replace(c, cost=c.cost * s)
+                                                        for c in result.stats.checkpoints))
+        path = result.path * s + self.low if len(result.path) else result.path
+        return replace(result, path=path, cost=result.cost * s, stats=stats,
+                       goal_distance=result.goal_distance * s,
+                       tree=replace(tree, nodes=tree.nodes * s + self.low, costs=tree.costs * s))
 
 
 class RRTStar:

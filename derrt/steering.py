@@ -150,7 +150,11 @@ class CueSteer(Steer):
 
     DRAW_CHUNK = 64
 
-    def __init__(self, pull: float = 0.5, *, jitter: float = 0.25, lookahead: float = 1.0,
+    #: The pull chosen on the procedural maps' val split at equal time (0.2 / 0.5 / 0.8 / 0.95 solved
+    #: 40 / 45 / 48 / 47 of 60 in 0.5 s, RRT* 38; ``python benchmarks/maps.py --sweep cue``).
+    PULL = 0.8
+
+    def __init__(self, pull: float = PULL, *, jitter: float = 0.25, lookahead: float = 1.0,
                  frontier: bool = True) -> None:
         self.pull = _validate.probability("pull", pull)
         self.jitter = _validate.real("jitter", jitter, minimum=0.0)
@@ -270,7 +274,8 @@ class ModelSteer(Steer):
 
     A problem that is not 2-D, or a grid world drawn at another cell size than the
     raster the model's observer watches (:class:`~derrt.observers.RasterObserver`), is
-    refused when the steer is bound to it, before planning.
+    refused when the steer is bound to it, before planning; :func:`derrt.plan` plans such
+    a map in the model's cells by itself (:class:`derrt.rrtstar.ModelCells`).
 
     Every tree node caches the model state reached there, brought up to date
     lazily: a new node takes the chosen candidate's next state when its parent is
@@ -729,10 +734,11 @@ def _check_problem(model: object, problem: Problem) -> None:
         res = observer.resolution
         raise InvalidInputError(
             f"{name}'s {observer.name} observer watches the map at {res:g} unit{'' if res == 1 else 's'} per "
-            f"cell, this map has {world.cell_size:g} units per cell: load it with resolution={res:g} and "
-            f"origin=(0, 0) (CLI: --resolution {res:g} --origin 0 0) to plan in cells, and give the start and "
-            f"goal in cells too ((x - origin) / {world.cell_size:g}, origin {tuple(world.low.tolist())}) and "
-            f"the radii (length / {world.cell_size:g})")
+            f"cell, this map has {world.cell_size:g} units per cell: derrt.plan(problem, model=...) plans it "
+            f"in the model's cells by itself; a steer bound by hand (or planned with checker=) needs the map "
+            f"loaded with resolution={res:g} and origin=(0, 0), and the start and goal in cells too "
+            f"((x - origin) / {world.cell_size:g}, origin {tuple(world.low.tolist())}) and the radii "
+            f"(length / {world.cell_size:g})")
 
 
 def _draw(cumulative: np.ndarray, u: float) -> int:

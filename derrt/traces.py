@@ -195,6 +195,78 @@ def resample_path(path: np.ndarray, step: float, motion_valid) -> np.ndarray:
     return np.asarray(out)
 
 
+def shortcut_path(path: np.ndarray, motions_valid) -> np.ndarray:
+    """``path`` with every detour a straight motion can skip skipped: from each kept point, on
+    to the farthest later point in a valid straight line (``motions_valid(a, b)``, rows at
+    once). A path RRT* found in a few thousand iterations zigzags; this is the path it
+    would have converged toward, in one pass, so the lesson is the way, not the noise."""
+    kept, i, n = [0], 0, len(path)
+    while i < n - 1:
+        later = np.arange(i + 1, n)
+        ok = motions_valid(np.repeat(path[i][None], len(later), axis=0), path[later])
+        ok[0] = True          # the path's own next step is valid
+        i = int(later[ok.nonzero()[0][-1]])
+        kept.append(i)
+    return path[kept]
+
+
+def shortcut_traces(traces: TraceSet, *, drop_straight: bool = True) -> TraceSet:
+    """A stronger teacher from the same plans: each path shortcut (:func:`shortcut_path`) and
+    resampled to the step size; with ``drop_straight``, traces whose start sees its end in a
+    straight line are dropped -- a model that learns from queries without a wall between
+    start and goal learns nothing about walls. ``meta`` records how many were kept."""
+    paths, seeds, keep = [], [], []
+    for i, path in enumerate(traces.paths):
+        p = traces.problem(i)
+        checker = make_checker(p.world, p.robot_radius)
+        if drop_straight and checker.motions_valid(path[:1], path[-1:])[0]:
+            continue
+        short = shortcut_path(path, checker.motions_valid)
+        paths.append(resample_path(short, traces.step_size, checker.motion_valid))
+        seeds.append(traces.seeds[i])
+        keep.append(i)
+    if not paths:
+        raise InvalidInputError(f"none of the {len(traces)} traces is left: every start sees its goal in a "
+                                "straight line (pass drop_straight=False to keep them)")
+    columns = {k: [v[i] for i in keep] for k, v in traces.columns.items()}
+    meta = {**traces.meta, "teacher": "shortcut", "drop_straight": drop_straight, "kept": len(paths),
+            "of": len(traces)}
+    return TraceSet(traces.env, traces.split, paths, seeds, traces.step_size, meta, columns, traces.source)
+
+
+def perturbed_traces(traces: TraceSet, *, copies: int = 2, sigma: float = 0.5, seed: int = 0) -> TraceSet:
+    """The traces plus ``copies`` noisy copies of each: every point but the first and last moved by
+    ``N(0, (sigma x step)^2)`` per axis where it stays valid (its motions from and to its
+    neighbours collision-free; else it keeps its place).
+
+    A model trained on clean resampled paths learns that the next step repeats the last one
+    (it nearly always does on a straight leg), and in the planner's tree, whose root paths
+    wander, that lesson leads nowhere. On a copy the last step says less and what the node
+    sees (its patch, the way to the goal, the field's way) says more, as in the tree."""
+    _validate.integer("copies", copies, minimum=0)
+    _validate.real("sigma", sigma, minimum=0.0)
+    rng = np.random.default_rng(seed)
+    paths, seeds, rows = list(traces.paths), list(traces.seeds), list(range(len(traces)))
+    for i, path in enumerate(traces.paths):
+        if len(path) < 3:
+            continue
+        p = traces.problem(i)
+        checker = make_checker(p.world, p.robot_radius)
+        for _ in range(copies):
+            noisy = path.copy()
+            moved = path[1:-1] + rng.normal(0.0, sigma * traces.step_size, (len(path) - 2, 2))
+            for j in range(1, len(path) - 1):   # in order, so each check sees its settled neighbour
+                if checker.motions_valid(np.stack([noisy[j - 1], moved[j - 1]]),
+                                         np.stack([moved[j - 1], path[j + 1]])).all():
+                    noisy[j] = moved[j - 1]
+            paths.append(noisy)
+            seeds.append(traces.seeds[i])
+            rows.append(i)
+    columns = {k: [v[i] for i in rows] for k, v in traces.columns.items()}
+    meta = {**traces.meta, "perturbed": {"copies": copies, "sigma": sigma, "seed": seed}}
+    return TraceSet(traces.env, traces.split, paths, seeds, traces.step_size, meta, columns, traces.source)
+
+
 @contextmanager
 def _stopping(results) -> Iterator[None]:
     """Close joblib's result generator however the loop over it ends: closed early (an interrupt), it

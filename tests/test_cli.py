@@ -191,22 +191,25 @@ def saved_traces(tmp_path_factory) -> Path:
     return path
 
 
-def test_a_map_model_on_a_map_in_metres_is_refused_with_the_flags_that_plan_in_cells(tmp_path):
+def test_a_map_model_plans_on_a_map_in_metres_as_it_does_in_cells(tmp_path):
     from PIL import Image
 
     pixels = np.full((60, 80), 254, np.uint8)
     pixels[20:40, 30] = 0                                   # a wall; 5 cm cells: a 4 m x 3 m room
     Image.fromarray(pixels, "L").save(tmp_path / "office.pgm")
-    (tmp_path / "office.yaml").write_text("image: office.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\n"
+    (tmp_path / "office.yaml").write_text("image: office.pgm\nresolution: 0.05\norigin: [-1.0, 2.0, 0.0]\n"
                                           "occupied_thresh: 0.65\nfree_thresh: 0.196\nnegate: 0\n")
-    where = ["--world", str(tmp_path / "office.yaml"), "--model", "occupancy_gru", "--samples", "200"]
-    fails(derrt_cli("plan", *where, "--start", "0.5", "1.5", "--goal", "3.5", "1.5"),
-          "1 unit per cell", "0.05 units per cell", "--resolution 1 --origin 0 0",
-          "give --start, --goal (and any --goal-radius/--robot-radius/--step-size) in cells: map units / 0.05")
-    run = derrt_cli("plan", *where, "--resolution", "1", "--origin", "0", "0",
-                    "--start", "10.5", "30.5", "--goal", "70.5", "30.5")   # the same points, in cells
-    assert run.returncode in (0, EXIT_NO_SOLUTION) and "Traceback" not in run.stderr, run.stderr
-    assert "samples=200" in run.stdout
+    where = ["--world", str(tmp_path / "office.yaml"), "--model", "occupancy_gru", "--samples", "300"]
+    metres = derrt_cli("plan", *where, "--start", "-0.475", "3.525", "--goal", "2.525", "3.525",
+                       "--goal-radius", "0.1")
+    cells = derrt_cli("plan", *where, "--resolution", "1", "--origin", "0", "0",
+                      "--start", "10.5", "30.5", "--goal", "70.5", "30.5", "--goal-radius", "2")   # in cells
+    for run in (metres, cells):
+        assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+    cost = [float(re.search(r"cost=([0-9.]+)", run.stdout).group(1)) for run in (metres, cells)]
+    assert cost[0] == pytest.approx(cost[1] * 0.05, abs=1e-3)      # one plan, in either unit
+    samples = [re.search(r"nodes=(\d+)", run.stdout).group(1) for run in (metres, cells)]
+    assert samples[0] == samples[1]
 
 
 def test_train_saves_in_the_current_folder_not_in_the_package(tmp_path, saved_traces):

@@ -124,14 +124,25 @@ def _grid_problem(resolution: float) -> derrt.Problem:
                          goal_radius=resolution)
 
 
-def test_a_map_at_another_cell_size_than_the_models_is_refused_with_the_fix():
+def test_a_map_at_another_cell_size_is_planned_in_the_models_cells_and_a_hand_bound_steer_is_refused():
     model = pretrained("occupancy_gru")
+    metres, cells = _grid_problem(0.05), _grid_problem(1.0)
+    a = derrt.plan(metres, model=model, max_samples=600, seed=2, checkpoints=(300, 600))
+    b = derrt.plan(cells, model=model, max_samples=600, seed=2, checkpoints=(300, 600))
+    np.testing.assert_allclose(a.tree.nodes, b.tree.nodes * 0.05, atol=1e-12)        # the same tree, in metres
+    np.testing.assert_array_equal(a.tree.parents, b.tree.parents)
+    np.testing.assert_allclose(a.path, b.path * 0.05, atol=1e-12)
+    assert a.cost == pytest.approx(b.cost * 0.05) and a.goal_distance == pytest.approx(b.goal_distance * 0.05)
+    assert [c.cost for c in a.stats.checkpoints] == pytest.approx([c.cost * 0.05 for c in b.stats.checkpoints])
+    steer = ModelSteer(model)
     with pytest.raises(derrt.InvalidInputError,
-                       match=r"watches the map at 1 unit per cell, this map has 0.05 units per cell: load it "
-                             r"with resolution=1 and origin=\(0, 0\) \(CLI: --resolution 1 --origin 0 0\) to plan "
-                             r"in cells, and give the start and goal in cells too "
+                       match=r"watches the map at 1 unit per cell, this map has 0.05 units per cell: "
+                             r"derrt.plan\(problem, model=...\) plans it in the model's cells by itself; a steer "
+                             r"bound by hand "
+                             r"\(or planned with checker=\) needs the map loaded with resolution=1 and "
+                             r"origin=\(0, 0\), and the start and goal in cells too "
                              r"\(\(x - origin\) / 0.05, origin \(0.0, 0.0\)\) and the radii \(length / 0.05\)"):
-        derrt.plan(_grid_problem(0.05), model=model, max_samples=10)
+        steer.bind(derrt.tree.SearchTree(metres.start, capacity=4), 4.0, np.random.default_rng(0), metres)
     assert derrt.plan(_grid_problem(1.0), model=model, max_samples=200, seed=0).stats.samples == 200
     # a polygon world has no cells of its own: the model rasterises it at its own size
     polygons = derrt.Problem(derrt.World([(0, 2), (0, 2)], [box(0.25, 0.9, 1.75, 1.1)]), (0.1, 0.1), (1.9, 1.9))

@@ -199,3 +199,74 @@ def test_trace_kinds_rebuild_their_problems_by_asking_the_registry(monkeypatch):
         collect_traces("custom", 1)
     with pytest.raises(derrt.InvalidInputError, match="collect_episode_traces"):
         collect_traces("roundabout", 1)
+
+
+@given(seed=st.integers(0, 1000))
+def test_a_shortcut_path_is_valid_no_longer_and_keeps_its_ends(seed):
+    from derrt.traces import shortcut_path
+
+    world = derrt.World([(0, 20), (0, 20)], [box(8, 0, 10, 12)])
+    checker = make_checker(world, 0.0)
+    rng = np.random.default_rng(seed)
+    # a wandering valid path over the wall: random points on either side, then over its top
+    left = np.column_stack([rng.uniform(1, 7.5, 6), rng.uniform(1, 19, 6)])
+    right = np.column_stack([rng.uniform(10.5, 19, 6), rng.uniform(1, 19, 6)])
+    path = np.vstack([[2.0, 2.0], left, [[7.9, 13.0], [10.1, 13.0]], right, [18.0, 2.0]])
+    assert checker.motions_valid(path[:-1], path[1:]).all()
+    short = shortcut_path(path, checker.motions_valid)
+    assert np.array_equal(short[0], path[0]) and np.array_equal(short[-1], path[-1])
+    assert checker.motions_valid(short[:-1], short[1:]).all()
+    length = lambda p: float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())   # noqa: E731
+    assert length(short) <= length(path) + 1e-9
+    assert len(short) <= 4                 # at most: start, over the corners, goal
+
+
+def test_shortcut_traces_shorten_every_path_and_drop_the_straight_queries():
+    from derrt.envs import narrow_passage
+    from derrt.traces import shortcut_traces
+
+    traces = collect_traces("narrow_passage", 4, max_samples=1500, n_jobs=1, progress=False)
+    p0 = narrow_passage("train", traces.seeds[0]).problem
+    # a fifth "trace" whose first point sees its last: no wall between them to learn about
+    straight = np.array([p0.start, p0.start + [0.5, 0.0], p0.start + [1.0, 0.0]])
+    both = TraceSet(traces.env, traces.split, traces.paths + [straight], traces.seeds + [traces.seeds[0]],
+                    traces.step_size, dict(traces.meta))
+    out = shortcut_traces(both)
+    assert out.seeds == traces.seeds and out.meta["kept"] == 4 and out.meta["of"] == 5
+    assert out.meta["teacher"] == "shortcut"
+    for i, (before, after) in enumerate(zip(traces.paths, out.paths)):
+        p = traces.problem(i)
+        c = make_checker(p.world, p.robot_radius)
+        assert c.motions_valid(after[:-1], after[1:]).all()
+        assert np.array_equal(after[0], before[0]) and np.array_equal(after[-1], before[-1])
+        steps = np.linalg.norm(np.diff(after, axis=0), axis=1)
+        assert steps.sum() <= np.linalg.norm(np.diff(before, axis=0), axis=1).sum() + 1e-9
+        assert (steps <= traces.step_size + 1e-9).all()
+    assert len(shortcut_traces(both, drop_straight=False)) == 5
+    with pytest.raises(derrt.InvalidInputError, match="straight line"):
+        shortcut_traces(TraceSet(traces.env, traces.split, [straight], [traces.seeds[0]], traces.step_size))
+
+
+def test_perturbed_copies_stay_valid_keep_their_ends_and_share_their_demonstrations_group():
+    from derrt.models import GRUSteering
+    from derrt.observers import LocalPatch
+    from derrt.traces import perturbed_traces
+
+    traces = collect_traces("bug_trap", 3, max_samples=3000, n_jobs=1, progress=False)
+    noisy = perturbed_traces(traces, copies=2, sigma=0.5, seed=1)
+    assert len(noisy) == 3 * len(traces) and noisy.meta["perturbed"] == {"copies": 2, "sigma": 0.5, "seed": 1}
+    assert noisy.paths[:len(traces)] == traces.paths and noisy.seeds[:3] == traces.seeds
+    moved = 0
+    for i in range(len(traces), len(noisy)):
+        original = traces.paths[traces.seeds.index(noisy.seeds[i])]
+        path = noisy.paths[i]
+        p = noisy.problem(i)
+        c = make_checker(p.world, p.robot_radius)
+        assert path.shape == original.shape and c.motions_valid(path[:-1], path[1:]).all()
+        assert np.array_equal(path[[0, -1]], original[[0, -1]])
+        moved += int((path != original).any(axis=1).sum())
+    assert moved > 0
+    _, groups = GRUSteering(LocalPatch(11)).sequence_groups(noisy)
+    assert len(set(groups.tolist())) == len(traces)                     # copies validate with their original
+    assert groups.tolist() == [groups[traces.seeds.index(s)] for s in noisy.seeds]
+    assert np.array_equal(perturbed_traces(traces, copies=2, sigma=0.5, seed=1).paths[-1], noisy.paths[-1])

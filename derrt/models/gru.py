@@ -283,10 +283,15 @@ class GRUSteering:
         return seqs
 
     def sequence_groups(self, traces) -> tuple[list[np.ndarray], np.ndarray]:
-        """The sequences and, per sequence, the group the validation split keeps whole
-        (here every sequence is its own group)."""
+        """The sequences and, per sequence, the group the validation split keeps whole:
+        every sequence its own, but the noisy copies of one demonstration
+        (:func:`derrt.traces.perturbed_traces`) share their instance's group, so none of
+        them validates a model trained on another."""
         seqs = self.sequences(traces)
-        return seqs, np.arange(len(seqs))
+        if "perturbed" not in traces.meta:
+            return seqs, np.arange(len(seqs))
+        seeds = [s for s, path in zip(traces.seeds, traces.paths) if len(path) >= 2]
+        return seqs, np.unique(seeds, return_inverse=True)[1]
 
     def fit(self, traces) -> GRUSteering:
         from tqdm.auto import tqdm

@@ -63,6 +63,20 @@ def _occupancy_gru():
     return GRUSteering(LocalPatch(21, goal=True), epochs=60, patience=8, seed=0)
 
 
+def _occupancy_cue_gru():
+    from ..observers import LocalPatch
+    from .gru import GRUSteering
+
+    return GRUSteering(LocalPatch(21, goal=True, cue=True), epochs=60, patience=8, seed=0)
+
+
+def _occupancy_cue_gru_noisy():
+    from ..observers import LocalPatch
+    from .gru import GRUSteering
+
+    return GRUSteering(LocalPatch(21, goal=True, cue=True), epochs=40, patience=8, seed=0)
+
+
 def _roundabout_gru():
     from .multiagent import AgentsGRUSteering
 
@@ -92,6 +106,9 @@ class Recipe:
     #: how its traces are collected, ``(n_traces, max_samples, n_jobs, progress) -> TraceSet``; None: RRT* on
     #: ``env``'s training instances (:func:`derrt.traces.collect_traces`)
     collect: Callable[[int, int, int, bool], TraceSet] | None = None
+    #: what makes the teacher's traces of the collected (or loaded) ones, e.g.
+    #: :func:`derrt.traces.shortcut_traces`; None: the RRT* paths as they are
+    teacher: Callable[[TraceSet], TraceSet] | None = None
 
     def traces(self, n_traces: int, max_samples: int, n_jobs: int, progress: bool) -> TraceSet:
         """The recipe's training traces, collected afresh."""
@@ -108,6 +125,18 @@ def _episode_traces(n_episodes: int, max_samples: int, n_jobs: int, progress: bo
 
     return collect_episode_traces(n_episodes, agents=(1, 2, 3, 4), split="train", samples_per_step=max_samples,
                                   every=ROUNDABOUT_EVERY, seed=0, n_jobs=n_jobs, progress=progress)
+
+
+def _shortcut(traces: TraceSet) -> TraceSet:
+    from ..traces import shortcut_traces
+
+    return shortcut_traces(traces)
+
+
+def _shortcut_perturbed(traces: TraceSet) -> TraceSet:
+    from ..traces import perturbed_traces, shortcut_traces
+
+    return perturbed_traces(shortcut_traces(traces), copies=1)
 
 
 RECIPES = {
@@ -140,6 +169,19 @@ RECIPES = {
                             "10k iterations on procedural forests, rooms and mazes", _occupancy_gru,
                             {"k": 10, "classic_weight": 0.8, "mode": "candidates"},
                             "python benchmarks/maps.py --sweep", maps=True),
+    "occupancy_cue_gru": Recipe("occupancy", 1000, 10_000,
+                                "CNN-GRU 2x32 over 21x21 patches, the way to the goal and the way around the "
+                                "obstacles (the geodesic field's cue), on the same RRT* traces with every path "
+                                "shortcut and the queries whose start sees the goal dropped", _occupancy_cue_gru,
+                                {"k": 20, "classic_weight": 0.0, "mode": "candidates"},
+                                "python benchmarks/maps.py --sweep occupancy_cue_gru", maps=True,
+                                teacher=_shortcut),
+    "occupancy_cue_gru_noisy": Recipe("occupancy", 1000, 10_000,
+                                      "occupancy_cue_gru's model (at most 40 epochs) and traces, each shortcut path "
+                                      "also shown once with its points moved by N(0, (0.5 step)^2) where they stay "
+                                      "valid", _occupancy_cue_gru_noisy, {"k": 20, "classic_weight": 0.0, "mode": "candidates"},
+                                      "python benchmarks/maps.py --sweep occupancy_cue_gru_noisy", maps=True,
+                                      teacher=_shortcut_perturbed),
     "roundabout_gru": Recipe("roundabout", 200, 100,
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
                              "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)",
@@ -219,6 +261,8 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
         traces = r.traces(n_traces or r.n_traces, max_samples or r.max_samples, n_jobs, progress)
     if traces_out:
         traces.save(traces_out)
+    if r.teacher is not None:
+        traces = r.teacher(traces)
     model = r.build()
     from .hmm import HMMSteering
 
@@ -230,7 +274,8 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     budget = {k: traces.meta[k] for k in ("max_samples", "samples_per_step", "samples") if k in traces.meta}
     model.trained_on_ = {"recipe": name, "traces": traces.env, "split": traces.split, "n_traces": len(traces),
                          **budget, "maps": traces.source.get("maps"),
-                         "from_traces": None if traces_in is None else str(traces_in)}
+                         "from_traces": None if traces_in is None else str(traces_in),
+                         **({"teacher": traces.meta.get("teacher")} if r.teacher is not None else {})}
     if out is not None:
         model.save(out)
     return model, traces
