@@ -189,7 +189,6 @@ def main() -> int:
     elapsed = time.perf_counter() - t0
     suffix = "_quick" if args.quick else ""
     RESULTS.mkdir(exist_ok=True)
-    save_rows(RESULTS / f"classical{suffix}.csv", rows, args.ompl_log, elapsed)
     cmd = "python benchmarks/classical.py" + (" --quick" if args.quick else "") + \
         (" --native" if args.native else "")
     lines = ["# derrt's planners beside the classical ones", "",
@@ -199,6 +198,7 @@ def main() -> int:
         for budget in ("samples", "time"):
             lines += table(rows, family, budget)
     write_report(RESULTS / f"classical{suffix}.md", lines)
+    save_rows(RESULTS / f"classical{suffix}.csv", rows, args.ompl_log, elapsed)
     print("\n".join(lines))
     return 0
 

@@ -48,7 +48,7 @@ def save_rows(path, rows: list[dict], ompl_log: str | None = None, seconds: floa
     import csv
 
     with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))   # all rows' fields
         writer.writeheader()
         writer.writerows(rows)
     if ompl_log:

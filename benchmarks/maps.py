@@ -244,8 +244,9 @@ def main() -> int:
         out = RESULTS / f"maps_sweep_{args.sweep}{suffix}.md"
     else:
         text, rows = compare(args.jobs, args.quick, args.native)
-        save_rows(RESULTS / f"maps{suffix}.csv", rows, args.ompl_log, time.perf_counter() - t0)
         out = RESULTS / f"maps{suffix}.md"
+        write_report(out, text)       # the tables first: nothing after them can lose the run
+        save_rows(RESULTS / f"maps{suffix}.csv", rows, args.ompl_log, time.perf_counter() - t0)
         text = (f"# Planners on maps they were not trained on\n\n`python benchmarks/maps.py"
                 f"{' --native' if args.native else ''}{' --quick' if args.quick else ''}` "
                 f"({time.perf_counter() - t0:.0f} s). The dev maps are validation (the MovingAI mazes of "

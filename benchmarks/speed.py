@@ -73,7 +73,7 @@ def collision_costs(repeats: int = 300) -> list[dict]:
     for name, w, radius in worlds:
         a = rng.uniform(w.low, w.high, (64, 2))
         b = np.clip(a + rng.normal(0, 4, (64, 2)), w.low, w.high)
-        for backend in ("geos", "vector", "fcl"):
+        for backend in ("geos", "vector", "fcl") + (("grid",) if w.grid is not None and radius == 0 else ()):
             c = make_checker(w, radius, backend)
             t = time.perf_counter()
             for i in range(repeats):
@@ -98,16 +98,32 @@ def ompl_times(python: str, sizes: list[int]) -> dict[int, float]:
     return times
 
 
+def native_times(sizes: list[int], seeds: list[int]) -> dict[int, float]:
+    """Native OMPL RRT* (benchmarks/ompl_native.py: C++, an all-free world) on the same problem:
+    median over ``seeds`` of microseconds per iteration, its setup included."""
+    import ompl_native
+
+    p = demo("empty").problem
+    step = demo("empty").step_size
+    runs = [ompl_native.Run(0, "RRTstar", "samples", n, s) for n in sizes for s in seeds]
+    rows = ompl_native.run_native([p], [step], runs, jobs=1)
+    return {n: statistics.median(row["time_s"] / row["samples"] * 1e6 for r, row in zip(runs, rows)
+                                 if r.amount == n) for n in sizes}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="2k and 10k iterations, one seed")
     ap.add_argument("--ompl-python", help="a Python with OMPL's bindings, to time OMPL alongside")
+    ap.add_argument("--native", action="store_true",
+                    help="time OMPL natively instead (benchmarks/ompl_native.py; needs libompl-dev)")
     args = ap.parse_args()
     sizes = [2000, 10_000] if args.quick else [2000, 10_000, 50_000]
     seeds = [0] if args.quick else [0, 1, 2, 3, 4]
 
     rows = [time_rrtstar(n, s) for n in sizes for s in seeds]
-    ompl = ompl_times(args.ompl_python, sizes) if args.ompl_python else {}
+    ompl = native_times(sizes, seeds) if args.native else ompl_times(args.ompl_python, sizes) \
+        if args.ompl_python else {}
     profile = profile_run(2000 if args.quick else 10_000)
     coll = collision_costs(100 if args.quick else 300)
 
@@ -119,7 +135,7 @@ def main() -> None:
         writer.writerows(rows)
 
     cmd = "python benchmarks/speed.py" + (" --quick" if args.quick else "") + \
-        (" --ompl-python PY" if args.ompl_python else "")
+        (" --native" if args.native else " --ompl-python PY" if args.ompl_python else "")
     md = ["## RRT* speed: empty 100x100 square, range 28.28, goal bias 0.05\n",
           f"Command: `{cmd}` · {platform.processor() or platform.machine()}, Python "
           f"{platform.python_version()}, numpy {np.__version__} · median of {len(seeds)} seed(s)\n",
@@ -131,7 +147,7 @@ def main() -> None:
         us = [r["us_per_iteration"] for r in rs]
         med = statistics.median(us)
         o = ompl.get(n)
-        md.append(f"| {n:,} | {med:.1f} ({min(us):.1f}–{max(us):.1f}) | {o if o else '—'} | "
+        md.append(f"| {n:,} | {med:.1f} ({min(us):.1f}–{max(us):.1f}) | {o:.1f} | "
                   f"{med / o:.2f}× |" if o else
                   f"| {n:,} | {med:.1f} ({min(us):.1f}–{max(us):.1f}) | — | — |")
         md[-1] += f" {statistics.median(r['checks_per_iteration'] for r in rs):.2f} | " \

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
+from .exceptions import InvalidInputError, InvalidTypeError
 from .problem import Problem
 
 __all__ = ["DistanceField", "distance_field"]
@@ -89,12 +90,10 @@ class DistanceField:
 def distance_field(problem: Problem, lookahead: float) -> DistanceField:
     """The field of ``problem``'s goal (for its robot radius), with way points ``lookahead``
     units on, computed once per world and kept there (see the module docstring)."""
-    if not isinstance(problem, Problem) or problem.dim != 2:
-        from .exceptions import InvalidInputError
-
-        raise InvalidInputError("a distance field needs a 2-D derrt.Problem, got "
-                                f"{problem!r}" if not isinstance(problem, Problem) else
-                                f"a distance field needs a 2-D problem, this one has dimension {problem.dim}")
+    if not isinstance(problem, Problem):
+        raise InvalidTypeError(f"a distance field is computed for a derrt.Problem, got {problem!r}")
+    if problem.dim != 2:
+        raise InvalidInputError(f"a distance field needs a 2-D problem, this one has dimension {problem.dim}")
     lookahead = _validate.real("lookahead", lookahead, minimum=0.0, strict=True)
     world = problem.world
     key = (tuple(problem.goal.tolist()), float(problem.goal_radius), float(problem.robot_radius), lookahead)

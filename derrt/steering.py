@@ -165,10 +165,11 @@ class CueSteer(Steer):
     def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator, problem=None) -> None:
         from .distance_field import distance_field
 
-        if not isinstance(problem, Problem) or problem.dim != 2:
-            raise InvalidInputError("CueSteer follows a 2-D distance field: it needs a 2-D derrt.Problem, got "
-                                    f"{problem!r}" if not isinstance(problem, Problem) else
-                                    f"CueSteer follows a 2-D distance field, but this problem has dimension "
+        if not isinstance(problem, Problem):
+            raise InvalidTypeError(f"CueSteer follows the problem's distance field: bind() needs a derrt.Problem, "
+                                   f"got {problem!r}")
+        if problem.dim != 2:
+            raise InvalidInputError(f"CueSteer follows a 2-D distance field, but this problem has dimension "
                                     f"{problem.dim}: plan it with the classic steer")
         super().bind(tree, step_size, rng, problem)
         t0 = time.perf_counter()

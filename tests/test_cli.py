@@ -370,3 +370,18 @@ def test_a_joblib_without_the_pool_it_used_to_keep_is_a_warning(monkeypatch, cap
     assert capsys.readouterr().err == ("derrt: warning: cannot find joblib's worker processes to stop them; "
                                        "some may linger\n")
 
+
+
+def test_cue_plans_rrtstar_pulled_along_the_field_and_refuses_a_model_beside_it(tmp_path):
+    grid = ["." * 40] * 40
+    walls = [list(row) for row in grid]
+    for k, r in enumerate(range(8, 39, 8)):                # walls with a gap at alternating ends
+        walls[r] = list("@" * 40)
+        for c in ((1, 2, 3) if k % 2 else (36, 37, 38)):
+            walls[r][c] = "."
+    text = "type octile\nheight 40\nwidth 40\nmap\n" + "\n".join("".join(r) for r in walls) + "\n"
+    (tmp_path / "zigzag.map").write_text(text)
+    where = ["--world", str(tmp_path / "zigzag.map"), "--start", "2.5", "37.5", "--goal", "37.5", "2.5"]
+    run = derrt_cli("plan", *where, "--cue", "--step-size", "2", "--samples", "4000")
+    assert run.returncode == 0 and "status=EXACT" in run.stdout, (run.stdout, run.stderr)
+    fails(derrt_cli("plan", *where, "--cue", "--model", "occupancy_gru"), "--cue", "--model")

@@ -161,6 +161,8 @@ def test_a_non_planar_problem_is_refused():
         distance_field(p, 1.0)
     with pytest.raises(InvalidInputError, match="dimension 3"):
         derrt.plan(p, steer=derrt.CueSteer(), max_samples=10)
+    with pytest.raises(derrt.InvalidTypeError, match="derrt.Problem"):
+        distance_field("a map", 1.0)
 
 
 # -- the steer ---------------------------------------------------------------------------

@@ -70,13 +70,6 @@ def _occupancy_cue_gru():
     return GRUSteering(LocalPatch(21, goal=True, cue=True), epochs=60, patience=8, seed=0)
 
 
-def _occupancy_cue_gru_noisy():
-    from ..observers import LocalPatch
-    from .gru import GRUSteering
-
-    return GRUSteering(LocalPatch(21, goal=True, cue=True), epochs=40, patience=8, seed=0)
-
-
 def _roundabout_gru():
     from .multiagent import AgentsGRUSteering
 
@@ -133,12 +126,6 @@ def _shortcut(traces: TraceSet) -> TraceSet:
     return shortcut_traces(traces)
 
 
-def _shortcut_perturbed(traces: TraceSet) -> TraceSet:
-    from ..traces import perturbed_traces, shortcut_traces
-
-    return perturbed_traces(shortcut_traces(traces), copies=1)
-
-
 RECIPES = {
     "narrow_passage_hmm": Recipe("narrow_passage", 200, 10_000,
                                  "4-state HMM (best of 10 EM starts), Landmarks observer, 200 RRT* traces "
@@ -176,12 +163,6 @@ RECIPES = {
                                 {"k": 20, "classic_weight": 0.0, "mode": "candidates"},
                                 "python benchmarks/maps.py --sweep occupancy_cue_gru", maps=True,
                                 teacher=_shortcut),
-    "occupancy_cue_gru_noisy": Recipe("occupancy", 1000, 10_000,
-                                      "occupancy_cue_gru's model (at most 40 epochs) and traces, each shortcut path "
-                                      "also shown once with its points moved by N(0, (0.5 step)^2) where they stay "
-                                      "valid", _occupancy_cue_gru_noisy, {"k": 20, "classic_weight": 0.0, "mode": "candidates"},
-                                      "python benchmarks/maps.py --sweep occupancy_cue_gru_noisy", maps=True,
-                                      teacher=_shortcut_perturbed),
     "roundabout_gru": Recipe("roundabout", 200, 100,
                              "per-agent GRU 2x32, Agents observer, traces of 200 successful episodes of "
                              "RRT* with 6 steps of foresight (1-4 agents, one trace every 15 steps)",
