@@ -10,15 +10,15 @@ Install OMPL's development files once (Debian / Ubuntu)::
 
     sudo apt-get install libompl-dev cmake g++
 
-The runner plans with RRT*, Informed RRT*, BIT* and RRT-Connect, with derrt's exact
-geometry in C++ (the robot's disc against grid cells or polygons, touching collides,
-swept motions checked exactly), derrt's step as their range, the goal ball as the goal
-region and path length as the objective. Times are wall-clock from before the
-planner's setup, as ``derrt.plan``'s ``time_limit``; RRT* and Informed RRT* also take a
-sample budget (their own iteration counter). OMPL takes one random seed per process,
-so a run's result depends on the runs before it in its process: the split of runs
-over processes is fixed (run ``i`` goes to process ``i % jobs``) to keep a benchmark
-repeatable.
+The runner plans with RRT*, Informed RRT*, BIT* and RRT-Connect, with derrt's geometry
+in C++ (the robot's disc against grid cells or polygons, swept motions checked exactly,
+contact within derrt's tolerance of 1e-9 of the map's size colliding), derrt's step as
+their range, the goal ball as the goal region and path length as the objective. Times
+are wall-clock from before the planner's setup, as ``derrt.plan``'s ``time_limit``; RRT*
+and Informed RRT* also take a sample budget (their own iteration counter). OMPL takes
+one random seed per process, so a run's result depends on the runs before it in its
+process: the split of runs over processes is fixed (run ``i`` goes to process ``i %
+jobs``) to keep a benchmark repeatable.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from derrt import Problem
-from derrt.collision import make_checker
+from derrt.collision import CONTACT_TOL, make_checker
 
 SOURCE = Path(__file__).resolve().parent / "ompl_native"
 BUILD = SOURCE / "build"
@@ -57,7 +57,8 @@ class Run:
 def build(build_dir: Path = BUILD) -> Path:
     """The runner's executable, built with CMake on first use (a clear message without OMPL)."""
     exe = build_dir / "ompl_native"
-    if exe.exists() and exe.stat().st_mtime >= (SOURCE / "runner.cpp").stat().st_mtime:
+    sources = [SOURCE / "runner.cpp", SOURCE / "CMakeLists.txt"]
+    if exe.exists() and exe.stat().st_mtime >= max(f.stat().st_mtime for f in sources):
         return exe
     if shutil.which("cmake") is None:
         raise SystemExit(f"the native OMPL runner needs cmake and OMPL's headers: {INSTALL}")
@@ -79,8 +80,10 @@ def instance_tokens(problem: Problem, step: float) -> str:
         raise ValueError(f"the native runner plans in the plane; this problem has dimension {w.dim}")
     (x0, x1), (y0, y1) = w.bounds.tolist()
     (sx, sy), (gx, gy) = problem.start.tolist(), problem.goal.tolist()
+    tol = CONTACT_TOL * w.diagonal      # derrt's contact tolerance: within it, contact collides
     head = (f"bounds {x0!r} {x1!r} {y0!r} {y1!r} start {sx!r} {sy!r} goal {gx!r} {gy!r} "
-            f"{float(problem.goal_radius)!r} robot {float(problem.robot_radius)!r} range {float(step)!r}")
+            f"{float(problem.goal_radius)!r} robot {float(problem.robot_radius)!r} tol {tol!r} "
+            f"range {float(step)!r}")
     if w.grid is not None:
         ny, nx = w.grid.shape
         rows = "\n".join("".join("1" if v else "0" for v in row) for row in w.grid)
@@ -131,7 +134,7 @@ def read_output(path: Path) -> list[dict]:
 def path_valid(problem: Problem, path: np.ndarray) -> bool:
     """Whether ``path`` starts at the start, ends in the goal ball and every segment is collision-free,
     by derrt's own checker."""
-    if len(path) < 1 or not np.allclose(path[0], problem.start, atol=1e-9):
+    if len(path) < 1 or not np.allclose(path[0], problem.start, rtol=0.0, atol=1e-9 * problem.world.diagonal):
         return False
     if np.linalg.norm(path[-1] - problem.goal) > problem.goal_radius * (1 + 1e-9):
         return False
@@ -159,7 +162,10 @@ def run_native(problems: list[Problem], steps: list[float], runs: list[Run], job
         for proc, out, mine in procs:
             if proc.wait() != 0:
                 raise SystemExit(f"the native OMPL runner failed (exit {proc.returncode})")
-            for row in read_output(out):
+            got = read_output(out)
+            if len(got) != len(mine):
+                raise SystemExit(f"the native OMPL runner returned {len(got)} rows for {len(mine)} runs")
+            for row in got:
                 i = mine[row["run"]]
                 row["run"] = i
                 ok = not row["solved"] or path_valid(problems[runs[i].instance], row["path"])

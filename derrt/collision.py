@@ -87,8 +87,8 @@ class CollisionChecker(ABC):
         if ok.ndim == 0:
             ok = np.full(m, bool(ok))
         if self._has_obstacles and ok.any():
-            a2 = a if a.ndim == 2 else np.broadcast_to(a, (m, a.shape[-1]))
-            b2 = b if b.ndim == 2 else np.broadcast_to(b, (m, b.shape[-1]))
+            a2 = a if a.ndim == 2 and len(a) == m else np.broadcast_to(a, (m, a.shape[-1]))
+            b2 = b if b.ndim == 2 and len(b) == m else np.broadcast_to(b, (m, b.shape[-1]))
             if ok.all():     # the usual case: no masking
                 return self._motions_clear(a2, b2)
             ok[ok] = self._motions_clear(a2[ok], b2[ok])
@@ -245,17 +245,18 @@ class GeosChecker(CollisionChecker):
 class GridChecker(CollisionChecker):
     """A point robot on an occupancy-grid world, checked against the cells themselves.
 
-    A closed segment touches a closed cell box exactly when one of its end points, or one
-    of the points where it crosses a grid line, lies in that box: the segment can only
-    pass from one cell into another across a line. So a batch of motions is one
+    A closed segment touches a closed cell box exactly when one of its end points, or
+    one of the points where it crosses a grid line, lies in that box: the segment can
+    only pass from one cell into another across a line. So a batch of motions is one
     vectorised pass over those points (about ``2 x length / cell`` per motion), each
     looking up the up-to-four cells it touches (within the contact tolerance) in the
     grid -- no geometry of the obstacles' outline at all, which on a 512 x 512 maze has
     thousands of vertices. Contact within :data:`CONTACT_TOL` of the diagonal collides,
-    as in every backend (between 0.7 and 1 times it at a cell's corner, where the others
-    measure Euclidean distance). Single motions, the planner's per-iteration call, go to
-    GEOS, whose one check costs less than a vectorised pass. ``"auto"`` picks this backend
-    for a grid world and a point robot.
+    as in every backend, but measured per axis: within that band of a cell's corner a
+    motion or state can be judged otherwise than by GEOS's Euclidean distance (a graze
+    of 1e-9 of the map; outside that band the two agree exactly). Single motions, the
+    planner's per-iteration call, go to GEOS, whose one check costs less than a
+    vectorised pass. ``"auto"`` picks this backend for a grid world and a point robot.
     """
 
     def __init__(self, world: World, robot_radius: float = 0.0) -> None:

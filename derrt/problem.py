@@ -146,8 +146,8 @@ class Stats:
     steer_time_s: float = 0.0    # of time_s, spent in a learned steer (proposals, model states)
     setup_time_s: float = 0.0    # before the loop: the collision checker, the steer's binding (a model's
     # root state and code, a distance field); inside time_limit, not in time_s
-    field_time_s: float = 0.0    # of setup_time_s, computing the distance-to-goal field (0: none, or kept
-    # on the world from an earlier query to the same goal)
+    field_time_s: float = 0.0    # of setup_time_s, computing the distance-to-goal field (0: none; a lookup's
+    # microseconds when it was kept on the world from an earlier query to the same goal)
 
     @property
     def valid_move_fraction(self) -> float:

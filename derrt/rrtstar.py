@@ -198,7 +198,8 @@ class ModelCells:
 
     problem: Problem        # the query in the model's units
     scale: float            # model units per map unit
-    low: np.ndarray         # the map's corner, in map units
+    low: np.ndarray         # the map's corners, in map units
+    high: np.ndarray
 
     @classmethod
     def of(cls, steer: Steer, problem: Problem) -> ModelCells | None:
@@ -218,15 +219,19 @@ class ModelCells:
         scale = res / world.cell_size
         low = world.low.copy()
 
-        def points(x):
-            return None if x is None else (np.asarray(x, dtype=float) - low) * scale
+        cells = kept[res]
+
+        def points(x):   # clipped: the scaled bounds can round an ulp short of a point on the map's edge
+            if x is None:
+                return None
+            return np.clip((np.asarray(x, dtype=float) - low) * scale, cells.low, cells.high)
 
         agents = None if problem.agents is None else np.concatenate(
             [points(problem.agents[:, :2]), problem.agents[:, 2:] * scale], axis=1)
-        scaled = Problem(kept[res], points(problem.start), points(problem.goal),
+        scaled = Problem(cells, points(problem.start), points(problem.goal),
                          goal_radius=problem.goal_radius * scale, robot_radius=problem.robot_radius * scale,
                          landmarks=points(problem.landmarks), agents=agents)
-        return cls(scaled, scale, low)
+        return cls(scaled, scale, low, world.high.copy())
 
     def progress(self, on_progress: Callable[[int, float], object]) -> Callable[[int, float], object]:
         return lambda samples, best: on_progress(samples, best / self.scale)
@@ -237,10 +242,12 @@ class ModelCells:
         tree = result.tree
         stats = replace(result.stats, checkpoints=tuple(replace(c, cost=c.cost * s)
                                                         for c in result.stats.checkpoints))
-        path = result.path * s + self.low if len(result.path) else result.path
-        return replace(result, path=path, cost=result.cost * s, stats=stats,
+        def points(x):   # inside the map's bounds, as the cells' points were inside theirs
+            return np.clip(x * s + self.low, self.low, self.high) if len(x) else x
+
+        return replace(result, path=points(result.path), cost=result.cost * s, stats=stats,
                        goal_distance=result.goal_distance * s,
-                       tree=replace(tree, nodes=tree.nodes * s + self.low, costs=tree.costs * s))
+                       tree=replace(tree, nodes=points(tree.nodes), costs=tree.costs * s))
 
 
 class RRTStar:

@@ -172,3 +172,15 @@ def test_the_grid_backend_refuses_what_it_cannot_check():
         make_checker(World([(0, 1), (0, 1)], [box(0.2, 0.2, 0.4, 0.4)]), 0.0, "grid")
     with pytest.raises(InvalidInputError, match="robot_radius=0"):
         make_checker(_grid_world(0), 0.5, "grid")
+
+
+@pytest.mark.parametrize("backend", ["geos", "grid", "vector"])
+def test_one_motion_row_against_many_broadcasts(backend):
+    grid = np.zeros((4, 4), bool)
+    grid[2, 2] = True                                                      # the cell [2, 3] x [2, 3]
+    world = World.from_occupancy(grid)
+    c = make_checker(world, 0.0, backend)
+    a = np.array([[0.5, 0.5]])
+    b = np.array([[0.5, 3.5], [3.5, 3.5], [5.0, 0.5]])                   # clear, through a block, out of bounds
+    assert c.motions_valid(a, b).tolist() == [True, False, False]
+    assert c.motions_valid(b, a).tolist() == [True, False, False]

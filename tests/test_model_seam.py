@@ -150,3 +150,13 @@ def test_a_map_at_another_cell_size_is_planned_in_the_models_cells_and_a_hand_bo
     # a model that watches no raster plans on a grid world at any cell size
     plain = MinimalModel(observer=Agents())
     assert derrt.plan(_grid_problem(0.05), model=plain, max_samples=20, seed=0).stats.samples == 20
+
+
+def test_a_goal_on_the_edge_of_a_map_in_metres_plans_and_stays_inside_it():
+    # scaling to cells can round a point on the map's edge an ulp outside the cells' bounds
+    grid = np.zeros((7, 7), bool)
+    world = derrt.World.from_occupancy(grid, resolution=0.05, origin=(-10.0, -3.3))
+    problem = derrt.Problem(world, world.low + 0.01, world.high, goal_radius=0.05)
+    r = derrt.plan(problem, model=pretrained("occupancy_gru"), max_samples=200, seed=0)
+    assert r.stats.samples == 200
+    assert world.in_bounds(r.tree.nodes).all() and world.in_bounds(r.path).all()

@@ -47,6 +47,7 @@ def test_a_grid_is_written_cell_for_cell_with_row_zero_lowest(tmp_path):
     assert head[head.index("start") + 1:head.index("start") + 3] == ["1.25", "-1.75"]
     assert head[head.index("goal") + 1:head.index("goal") + 4] == ["4.75", "0.75", "0.3"]
     assert head[head.index("robot") + 1] == "0.1" and head[head.index("range") + 1] == "0.7"
+    assert float(head[head.index("tol") + 1]) == pytest.approx(1e-9 * p.world.diagonal)
     assert lines[3].split() == ["grid", "6", "8", "0.5", "1.0", "-2.0"]
     rows = lines[4:10]
     assert [[c == "1" for c in r] for r in rows] == p.world.grid.tolist()

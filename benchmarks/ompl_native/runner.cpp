@@ -6,7 +6,7 @@
 // INPUT (whitespace-separated tokens, written by ompl_native.write_input):
 //   derrt-ompl-native 1
 //   instances N
-//   then per instance:  bounds X0 X1 Y0 Y1 start X Y goal X Y R robot R range S
+//   then per instance:  bounds X0 X1 Y0 Y1 start X Y goal X Y R robot R tol T range S
 //                       grid NY NX CELL OX OY  followed by NY tokens of NX '0'/'1' (row 0 = lowest y)
 //                    or polygons P, then per polygon: rings K, per ring: M x1 y1 ... xM yM
 //   runs M
@@ -15,8 +15,9 @@
 //   RUN SOLVED COST TIME_S ITERATIONS FIRST_TIME_S N x1 y1 ... xN yN
 // (ITERATIONS -1 for planners without a one-sample iteration; FIRST_TIME_S -1 if unsolved.)
 //
-// The geometry is derrt's, exactly: a state is valid when the robot's disc (radius R) keeps
-// clear of every obstacle, a motion when the swept disc does, touching collides. Grid cells are
+// The geometry is derrt's: a state is valid when the robot's disc (radius R) keeps clear of
+// every obstacle, a motion when the swept disc does; contact within T (derrt's contact
+// tolerance, 1e-9 of the map's diagonal) collides, touching included. Grid cells are
 // closed boxes, tested against the segment with a summed-area table to skip empty regions;
 // polygons (with holes) by even-odd inside tests and segment-to-edge distances. No
 // discretisation: the motion check is exact, as derrt's.
@@ -105,7 +106,7 @@ double segmentBox(Vec a, Vec b, double x0, double x1, double y0, double y1) {
 }
 
 struct Geometry {
-    double radius = 0;
+    double radius = 0, tol = 0;   // contact within radius + tol collides
     // grid
     bool isGrid = false;
     int ny = 0, nx = 0;
@@ -132,7 +133,7 @@ struct Geometry {
 
     bool clear(Vec a, Vec b) const {   // the disc swept from a to b touches no obstacle
         if (isGrid) {
-            const double eps = 1e-9 * cell, m = radius + eps;
+            const double reach = radius + tol, m = reach + 1e-9 * cell;
             int c0 = (int)std::floor((std::min(a.x, b.x) - m - ox) / cell);
             int c1 = (int)std::floor((std::max(a.x, b.x) + m - ox) / cell);
             int r0 = (int)std::floor((std::min(a.y, b.y) - m - oy) / cell);
@@ -143,7 +144,7 @@ struct Geometry {
                 for (int c = c0; c <= c1; ++c) {
                     if (!blocked[r * nx + c]) continue;
                     double x0 = ox + c * cell, y0 = oy + r * cell;
-                    if (segmentBox(a, b, x0, x0 + cell, y0, y0 + cell) <= radius) return false;
+                    if (segmentBox(a, b, x0, x0 + cell, y0, y0 + cell) <= reach) return false;
                 }
             return true;
         }
@@ -152,7 +153,7 @@ struct Geometry {
             for (const auto &ring : rings) {
                 for (size_t i = 0, j = ring.size() - 1; i < ring.size(); j = i++) {
                     Vec p = ring[i], q = ring[j];
-                    if (segmentSegment(a, b, p, q) <= radius) return false;
+                    if (segmentSegment(a, b, p, q) <= radius + tol) return false;
                     if ((p.y > a.y) != (q.y > a.y) && a.x < (q.x - p.x) * (a.y - p.y) / (q.y - p.y) + p.x)
                         inside = !inside;
                 }
@@ -222,6 +223,8 @@ Instance readInstance(std::istream &in) {
     auto g = std::make_shared<Geometry>();
     expect(in, "robot");
     g->radius = next<double>(in, "robot radius");
+    expect(in, "tol");
+    g->tol = next<double>(in, "contact tolerance");
     expect(in, "range");
     s.range = next<double>(in, "range");
     std::string kind = next<std::string>(in, "grid or polygons");
