@@ -165,12 +165,8 @@ class CueSteer(Steer):
     def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator, problem=None) -> None:
         from .distance_field import distance_field
 
-        if not isinstance(problem, Problem):
-            raise InvalidTypeError(f"CueSteer follows the problem's distance field: bind() needs a derrt.Problem, "
-                                   f"got {problem!r}")
-        if problem.dim != 2:
-            raise InvalidInputError(f"CueSteer follows a 2-D distance field, but this problem has dimension "
-                                    f"{problem.dim}: plan it with the classic steer")
+        _check_planar(problem, "CueSteer follows the problem's distance field",
+                      "CueSteer follows a 2-D distance field", "plan it with the classic steer")
         super().bind(tree, step_size, rng, problem)
         t0 = time.perf_counter()
         self.field = distance_field(problem, self.lookahead * step_size)
@@ -717,18 +713,23 @@ def _check_proposal(model: object) -> None:
                                 f"maps it back to a point, but {' and '.join(missing)}: use mode='candidates'")
 
 
+def _check_planar(problem: object, needs: str, planar: str, instead: str) -> None:
+    """Refuse what a 2-D steer cannot bind to: not a Problem (``needs``: why it needs one), or
+    not in the plane (``planar``: why; ``instead``: what to do)."""
+    if not isinstance(problem, Problem):
+        raise InvalidTypeError(f"{needs}: bind() needs a derrt.Problem, got {problem!r}")
+    if problem.dim != 2:
+        raise InvalidInputError(f"{planar}, but this problem has dimension {problem.dim}: {instead}")
+
+
 def _check_problem(model: object, problem: Problem) -> None:
     """Refuse, before planning, a problem the model cannot steer in: one not in the plane
     (the candidates, the steering ball and every observer are 2-D), or a grid world drawn
     at another cell size than the raster the model watches (its steps would be learnt in
     other units)."""
     name = type(model).__name__
-    if not isinstance(problem, Problem):
-        raise InvalidTypeError(f"{name} steers from the problem it plans (its observer reads the world): "
-                               f"bind() needs a derrt.Problem, got {problem!r}")
-    if problem.dim != 2:
-        raise InvalidInputError(f"{name} steers in the plane (2-D candidates and observations), but this "
-                                f"problem has dimension {problem.dim}: plan it without a model")
+    _check_planar(problem, f"{name} steers from the problem it plans (its observer reads the world)",
+                  f"{name} steers in the plane (2-D candidates and observations)", "plan it without a model")
     observer, world = model.observer, problem.world
     if isinstance(observer, RasterObserver) and world.cell_size is not None \
             and not math.isclose(world.cell_size, observer.resolution, rel_tol=1e-9):
