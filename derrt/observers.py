@@ -350,9 +350,9 @@ class LocalPatch:
         cell = np.clip(np.floor((p - self._low) / resolution).astype(int), 0, shape)
         return cell[:, 1], cell[:, 0]
 
-    def goal_features(self, problem: Problem, points: np.ndarray, step_size: float) -> np.ndarray:
-        """The features after the patch (the way to the goal with ``goal=True``, the field's way
-        with ``cue=True``): (m, 0, 2 or 4), each a 2-D vector in world axes."""
+    def way_features(self, problem: Problem, points: np.ndarray, step_size: float) -> np.ndarray:
+        """The features after the patch, each a 2-D vector in world axes: the way to the goal
+        (``goal=True``) and the field's way (``cue=True``): (m, 0, 2 or 4)."""
         parts = []
         if self.goal:
             if problem is not self._problem:
@@ -382,7 +382,7 @@ class LocalPatch:
         out[:, :2] = (p - x_from) / step_size
         n = 2 + self.patch_features
         out[:, 2:n] = self.patches(problem, p).reshape(len(p), -1)
-        out[:, n:] = self.goal_features(problem, p, step_size)
+        out[:, n:] = self.way_features(problem, p, step_size)
         return out
 
     def observe_rows(self, problem: Problem, x_from: np.ndarray, points: np.ndarray,

@@ -216,10 +216,7 @@ class ModelCells:
         kept = world.__dict__.setdefault("_in_model_units", {})
         if res not in kept:   # built once per map and resolution (the grid's rectangles)
             kept[res] = World.from_occupancy(world.grid, resolution=res)
-        scale = res / world.cell_size
-        low = world.low.copy()
-
-        cells = kept[res]
+        scale, low, cells = res / world.cell_size, world.low.copy(), kept[res]
 
         def points(x):   # clipped: the scaled bounds can round an ulp short of a point on the map's edge
             if x is None:
@@ -242,6 +239,7 @@ class ModelCells:
         tree = result.tree
         stats = replace(result.stats, checkpoints=tuple(replace(c, cost=c.cost * s)
                                                         for c in result.stats.checkpoints))
+
         def points(x):   # inside the map's bounds, as the cells' points were inside theirs
             return np.clip(x * s + self.low, self.low, self.high) if len(x) else x
 

@@ -44,7 +44,7 @@ class Steer:
     tracks_nodes = False
     #: Seconds spent steering in the last plan (a learned steer's own cost; 0 for the classic one).
     time_s = 0.0
-    #: Seconds of the last ``bind`` spent computing the distance-to-goal field (0: none, or cached).
+    #: Seconds of the last ``bind`` spent on the distance-to-goal field (0: none; a lookup when it was kept).
     field_time_s = 0.0
 
     def preferred_step_size(self) -> float | None:
@@ -174,7 +174,6 @@ class CueSteer(Steer):
         self.reached = np.zeros(self.field.shape, dtype=bool)    # field cells holding a tree node
         self.rng = rng
         self._drawn = self.DRAW_CHUNK
-        self._chunk_cells: tuple[np.ndarray, np.ndarray] | None = None
 
     def _draw_chunk(self) -> None:
         n = self.DRAW_CHUNK
@@ -219,13 +218,10 @@ class CueSteer(Steer):
         return points
 
     def reuse(self, j: int) -> bool:
-        if self.frontier and self._chunk_pulled[j] \
-                and self.reached[self.field.cells(self._chunk_points[j])]:
-            return False     # its cell was reached during the chunk: propose() refuses that pull now
-        self._drawn += 1     # iteration j's draws are spent
-        return True
+        return self.reuse_until(j, j + 1) == j + 1
 
     def reuse_until(self, start: int, stop: int) -> int:
+        # a pull whose cell was reached during the chunk: propose() refuses that pull now
         if self.frontier:
             ends = self.field.cells(self._chunk_points[start:stop])
             refused = self._chunk_pulled[start:stop] & self.reached[ends]

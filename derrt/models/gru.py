@@ -235,7 +235,7 @@ class GRUSteering:
         if self._map_codes_apply():
             rows, cols = self.observer.cells(problem, points)
             cnn = self._step.world_codes(problem.world, self.observer.resolution).lookup(rows, cols)
-            return self._step.codes_from(cnn, self.observer.goal_features(problem, points, step_size))
+            return self._step.codes_from(cnn, self.observer.way_features(problem, points, step_size))
         obs = self.observer.observe(problem, points, points, step_size)          # zero steps
         return self._step.point_codes(obs[:, 2:])
 
