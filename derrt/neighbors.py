@@ -15,12 +15,18 @@ Coordinates are stored column-wise, ``(d, n)``: NumPy broadcasts over an ``(n, 2
 array with an inner loop of length 2, which made the brute-force scans and gathers
 here several times slower.
 
+In the plane, radius queries (RRT*'s near set) are answered from a :class:`CellRows`
+instead, once the index holds a block: ``cKDTree.query_ball_point`` returns a Python
+list, and turning a few hundred neighbours into an array cost more than finding
+them (on an empty square at 10,000 nodes, about 87 of an iteration's 156 µs).
+
 :class:`BruteForceIndex` answers the same queries by scanning every point: it is
 the reference the tests compare against (as OMPL's ``NearestNeighborsLinear``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +39,13 @@ from .exceptions import EmptyIndexError
 HINT_MARGIN = 1.3
 #: ... and widens it by this factor when that held fewer than k points.
 HINT_GROWTH = 1.3
+#: In the plane, radius queries read cells this many times smaller than the radius ...
+CELLS_PER_RADIUS = 2.0
+#: ... binned anew once more than max(ROWS_MIN_SLACK, ROWS_SLACK_FACTOR * sqrt(n)) points
+#: arrived since (they are scanned one by one until then): rebinning n points costs about as
+#: much as scanning sqrt(n) of them many times over, so this keeps both small.
+ROWS_MIN_SLACK = 256
+ROWS_SLACK_FACTOR = 8.0
 
 
 @dataclass(frozen=True)
@@ -53,6 +66,7 @@ class IncrementalKDTree:
         self._blocks: list[_Block] = []  # sizes strictly decreasing, contiguous ranges
         self._buffer_start = 0           # points[_buffer_start:_n] are the buffer
         self._radius_hint = np.inf       # last k-th neighbour distance, for k-nearest
+        self._rows: CellRows | None = None   # in the plane: the points binned for radius queries
 
     def __len__(self) -> int:
         return self._n
@@ -75,6 +89,8 @@ class IncrementalKDTree:
         i = self._n
         self._cols[:, i] = x
         self._n += 1
+        if self._rows is not None:
+            self._rows.append(x, i)
         if self._n - self._buffer_start >= self.buffer_size:
             self._flush_buffer()
         return i
@@ -112,6 +128,8 @@ class IncrementalKDTree:
 
     def _ball(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
         """Radius query returning (indices, squared distances); the k-nearest workhorse."""
+        if self.dim == 2 and self._blocks:   # (while all points are in the buffer, one scan is cheaper)
+            return self._plane_ball(x, r)
         cols = self._cols
         xc = x[:, None]
         parts = []
@@ -133,6 +151,15 @@ class IncrementalKDTree:
         idx = parts[0] if len(parts) == 1 else np.concatenate(parts)
         diff = cols.take(idx, axis=1) - xc
         return idx, np.einsum("ij,ij->j", diff, diff)
+
+    def _plane_ball(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_ball` in the plane, from a :class:`CellRows` of the points: no Python list
+        per query, unlike ``cKDTree.query_ball_point``."""
+        rows, n = self._rows, self._n
+        if rows is None or rows.added > max(ROWS_MIN_SLACK, ROWS_SLACK_FACTOR * math.sqrt(n)):
+            hint = min(self._radius_hint, r)
+            rows = self._rows = CellRows(self._cols[:, :n], hint / CELLS_PER_RADIUS)
+        return rows.ball(x, r)
 
     def k_nearest(self, x: np.ndarray, k: int, max_radius: float = np.inf
                   ) -> tuple[np.ndarray, np.ndarray]:
@@ -209,6 +236,78 @@ class IncrementalKDTree:
             best_i[better] = j[better] + self._buffer_start
             best_d2[better] = d2j[better]
         return best_i, best_d2
+
+
+class CellRows:
+    """Points in the plane binned in square cells and stored sorted row by row.
+
+    A radius query then reads one contiguous slice per row of cells the query's
+    square spans (a handful), and filters them by distance in one vectorised pass.
+    The cells are sized from the radius asked for (a fraction of it), so the square
+    read holds about twice the disc's points. Each point is a column (x, y,
+    insertion index) of one table, so a query gathers its slices in one call; points
+    added after the binning go at the table's end and every query reads them too,
+    until the owner bins anew.
+    """
+
+    def __init__(self, cols: np.ndarray, cell: float) -> None:
+        self.size = n = cols.shape[1]
+        self.added = 0
+        origin = cols.min(axis=1)
+        extent = cols.max(axis=1) - origin
+        # at most a few cells per point: a tiny radius on a wide spread would need millions
+        most = 4.0 * n + 16.0
+        floor = max(math.sqrt(float(extent[0] * extent[1]) / most), float(extent.max()) / most)
+        c = max(float(cell), floor, 1e-12) if np.isfinite(cell) else max(float(extent.max()), 1e-12)
+        self.cell, self.ox, self.oy = c, float(origin[0]), float(origin[1])
+        self.nx, self.ny = int(extent[0] // c) + 1, int(extent[1] // c) + 1
+        cell_of = (((cols[1] - origin[1]) // c).astype(np.intp) * self.nx
+                   + ((cols[0] - origin[0]) // c).astype(np.intp))
+        order = np.argsort(cell_of, kind="stable")
+        self.table = np.empty((3, n + max(ROWS_MIN_SLACK, n // 4)))   # x, y, index; sorted by cell
+        self.table[:2, :n] = cols[:, order]
+        self.table[2, :n] = order
+        counts = np.bincount(cell_of, minlength=self.nx * self.ny)
+        self.starts = [0] + np.cumsum(counts).tolist()   # a list: read a few at a time
+
+    def append(self, x: np.ndarray, i: int) -> None:
+        """Point ``i`` (the next insertion index), scanned by every query until the next binning."""
+        lo = self.size + self.added
+        if lo == self.table.shape[1]:
+            grown = np.empty((3, 2 * lo))
+            grown[:, :lo] = self.table
+            self.table = grown
+        self.table[:2, lo] = x
+        self.table[2, lo] = i
+        self.added += 1
+
+    def ball(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        """(indices, squared distances) of the points within ``r`` of ``x``, unordered."""
+        table, starts, nx, end = self.table, self.starts, self.nx, self.size + self.added
+        if not r < np.inf:      # all of them (math.inf // c would overflow int)
+            near = table[:, :end]
+        else:
+            c, px, py = self.cell, float(x[0]), float(x[1])
+            x0, x1 = max(int((px - r - self.ox) // c), 0), min(int((px + r - self.ox) // c), nx - 1)
+            y0, y1 = max(int((py - r - self.oy) // c), 0), min(int((py + r - self.oy) // c), self.ny - 1)
+            if x0 > x1 or y0 > y1:
+                spans = []
+            elif x0 == 0 and x1 == nx - 1:      # whole rows: one slice
+                spans = [(starts[y0 * nx], starts[(y1 + 1) * nx])]
+            else:
+                spans = [(starts[b + x0], starts[b + x1 + 1]) for b in range(y0 * nx, (y1 + 1) * nx, nx)]
+            if self.added:
+                spans.append((self.size, end))
+            if len(spans) == 1:
+                near = table[:, spans[0][0]:spans[0][1]]
+            elif spans:
+                near = np.concatenate([table[:, a:b] for a, b in spans], axis=1)
+            else:
+                return np.empty(0, np.intp), np.empty(0)
+        diff = near[:2] - x[:, None]
+        d2 = np.einsum("ij,ij->j", diff, diff)
+        sel = (d2 <= r * r).nonzero()[0]
+        return near[2].take(sel).astype(np.intp), d2.take(sel)
 
 
 class NearestLookahead:

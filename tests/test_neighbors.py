@@ -80,3 +80,30 @@ def test_k_nearest_limited_by_radius_returns_fewer():
         index.add(np.array(x, float))
     idx, dist = index.k_nearest(np.zeros(2), 3, max_radius=2.0)
     assert sorted(idx.tolist()) == [0, 1]
+
+
+@given(seed=st.integers(0, 10_000), spread=st.sampled_from(["square", "line", "cluster"]))
+def test_plane_radius_queries_stay_exact_while_the_cells_are_rebinned(seed, spread):
+    """In the plane, radius queries read cell rows binned from the points (rebinned as points
+    arrive, with the newest scanned one by one): they must equal a full scan at every size,
+    on points spread over a square, on one line (one row of cells) and in a tight cluster."""
+    rng = np.random.default_rng(seed)
+    n = 1200
+    pts = rng.uniform(0, 50, (n, 2))
+    if spread == "line":
+        pts[:, 1] = 7.0
+    elif spread == "cluster":
+        pts = 20 + 1e-3 * pts
+    fast, slow = IncrementalKDTree(2, buffer_size=32), BruteForceIndex(2)
+    for i, x in enumerate(pts):
+        fast.add(x)
+        slow.add(x)
+        if i % 97 == 0 or i > n - 5:
+            q = pts[rng.integers(0, i + 1)] + rng.normal(0, 3, 2)
+            for r in (0.0, 1e-4, 2.0, 15.0, 80.0, np.inf):
+                got, want = fast.within(q, r), slow.within(q, r)
+                assert sorted(got[0].tolist()) == want[0].tolist()
+                np.testing.assert_allclose(np.sort(got[1]), np.sort(want[1]))
+            k = int(rng.integers(1, 60))
+            got, want = fast.k_nearest(q, k, 10.0), slow.k_nearest(q, k, 10.0)
+            np.testing.assert_allclose(np.sort(got[1]), np.sort(want[1]))
