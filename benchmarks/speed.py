@@ -3,8 +3,10 @@
 Problem (as benchmarks/ompl_speed.py times OMPL's RRT* on): an empty 100x100 square, start (5, 5),
 goal (95, 95) radius 5, range 28.28 (0.2 x diagonal), goal bias 0.05, k-nearest
 rewiring. Reports the median over seeds of microseconds per iteration at 2k, 10k and
-50k iterations, collision checks per iteration, a profile of one 10k run, and the
-collision backends' per-motion cost on the demo worlds and a MovingAI maze.
+50k iterations, collision checks per iteration, a profile of one 10k run, the
+collision backends' per-motion cost on the demo worlds and a MovingAI maze, and (with
+the development maps checked out) RRT*'s time per iteration on 16 of benchmarks/maps.py's
+maze queries, beside native OMPL's with ``--native``.
 
     python benchmarks/speed.py                    # full: 2k/10k/50k, 3 seeds
     python benchmarks/speed.py --quick            # 2k/10k, 1 seed (about 10 s)
@@ -111,6 +113,31 @@ def native_times(sizes: list[int], seeds: list[int]) -> dict[int, float]:
                                  if r.amount == n) for n in sizes}
 
 
+#: the maze comparison: every 4th development-map query of benchmarks/maps.py, RRT* at step 4
+MAZE_QUERIES, MAZE_STEP, MAZE_SAMPLES = range(0, 64, 4), 4.0, 20_000
+
+
+def maze_times(native: bool) -> dict[str, float]:
+    """Microseconds per iteration of derrt's RRT* and (``native``) OMPL's on 512 x 512 mazes, the
+    same queries one after the other in this process, setup included on both sides."""
+    from maps import fresh, problem
+
+    problems = [problem("dev maps", i) for i in MAZE_QUERIES]
+    time_s = samples = 0
+    for i, p in zip(MAZE_QUERIES, problems):
+        r = derrt.plan(fresh(p), max_samples=MAZE_SAMPLES, seed=i, step_size=MAZE_STEP)
+        time_s += r.stats.time_s + r.stats.setup_time_s
+        samples += r.stats.samples
+    out = {"derrt": time_s / samples * 1e6}
+    if native:
+        import ompl_native
+
+        runs = [ompl_native.Run(j, "RRTstar", "samples", MAZE_SAMPLES, i) for j, i in enumerate(MAZE_QUERIES)]
+        rows = ompl_native.run_native(problems, [MAZE_STEP] * len(problems), runs, jobs=1)
+        out["ompl"] = sum(row["time_s"] for row in rows) / sum(row["samples"] for row in rows) * 1e6
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="2k and 10k iterations, one seed")
@@ -126,6 +153,7 @@ def main() -> None:
         if args.ompl_python else {}
     profile = profile_run(2000 if args.quick else 10_000)
     coll = collision_costs(100 if args.quick else 300)
+    maze = maze_times(args.native) if MAZE.is_file() and not args.quick else {}
 
     RESULTS.mkdir(exist_ok=True)
     suffix = "_quick" if args.quick else ""
@@ -152,6 +180,12 @@ def main() -> None:
                   f"| {n:,} | {med:.1f} ({min(us):.1f}–{max(us):.1f}) | — | — |")
         md[-1] += f" {statistics.median(r['checks_per_iteration'] for r in rs):.2f} | " \
                   f"{statistics.median(r['nodes'] for r in rs):,.0f} |"
+    if maze:
+        md += [f"\n**512 × 512 mazes** ({len(MAZE_QUERIES)} development-map queries, step {MAZE_STEP:g}, "
+               f"{MAZE_SAMPLES:,} iterations each, one after the other, setup included): derrt "
+               f"{maze['derrt']:.2f} µs/iteration"
+               + (f", OMPL {maze['ompl']:.2f} µs ({maze['derrt'] / maze['ompl']:.2f}×)" if "ompl" in maze else "")
+               + "."]
     md += ["\n### Where the time goes (cProfile, one run, sorted by own time)\n", "```", profile, "```",
            "\n### Collision backends: µs per motion\n",
            "| world | edges | backend | single call | batch of 64, per motion |", "|---|---:|---|---:|---:|"]
