@@ -32,6 +32,8 @@ from .rrtstar import plan
 from .world import World
 
 MAP_SUFFIXES = tuple(x for x in SUFFIXES if x != ".json")
+#: The cue steer's default step on a map, in cells (where it was measured against RRT*).
+CUE_STEP_CELLS = 4.0
 EXIT_OK, EXIT_ERROR, EXIT_NO_SOLUTION, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 2, 3, 130, 143
 #: What each exit status means (the help's epilogs).
 EXIT_CODES = {
@@ -99,9 +101,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default=None,
                    help="plan with DeRRT*: a shipped model's name (e.g. narrow_passage_gru) or a model file; "
                         "its carried settings apply unless --k/--classic-weight/--mode/--step-size are given")
-    p.add_argument("--cue", action="store_true",
-                   help="RRT* with its steer pulled along the way around the obstacles (derrt.CueSteer: the "
-                        "geodesic distance-to-goal field, computed within the plan's time); not with --model")
+    p.add_argument("--steer", choices=("auto", "classic", "cue"), default="auto",
+                   help="RRT*'s steer without --model: 'cue' pulls it along the way around the obstacles "
+                        "(derrt.CueSteer: the geodesic distance-to-goal field, computed within the plan's time; "
+                        f"step {CUE_STEP_CELLS:g} cells unless --step-size), 'classic' is plain RRT*; 'auto' "
+                        "(default) is 'cue' on a map file, 'classic' on any other world")
     p.add_argument("--k", type=int, default=None, help="DeRRT* candidates per expansion (default: the model's)")
     p.add_argument("--classic-weight", type=float, default=None,
                    help="DeRRT* weight of the classic steer in the mixture, 0-1 (default: the model's)")
@@ -238,18 +242,20 @@ def _plan(args: argparse.Namespace) -> int:
     if args.model is None:
         if any(v is not None for v in settings.values()):
             raise InvalidInputError("--k, --classic-weight and --mode configure DeRRT*: give --model too")
-        step = args.step_size if args.step_size is not None else step
         steer = None
-        if args.cue:
+        if _steer_kind(args) == "cue":
             from .steering import CueSteer
 
             steer = CueSteer()
+            if step is None:   # the step it was measured and tuned at: a few of the map's cells
+                step = CUE_STEP_CELLS * (problem.world.cell_size or 1.0)
+        step = args.step_size if args.step_size is not None else step
         with _Progress(args) as progress:
             result = plan(problem, step_size=step, on_progress=progress.update, steer=steer, **common)
     else:   # the model's carried step size unless --step-size is given
-        if args.cue:
-            raise InvalidInputError("--cue is RRT*'s steer pulled along the distance field; a --model steers "
-                                    "instead (occupancy_cue_gru reads the same field): give one of them")
+        if args.steer != "auto":
+            raise InvalidInputError(f"--steer {args.steer} picks RRT*'s steer; a --model steers instead "
+                                    "(occupancy_cue_gru reads the same field as the cue): give one of them")
         model = _load_model(args.model)   # a map in other units than the model's cells: plan() converts
         with _Progress(args) as progress:
             result = plan(problem, model=model, step_size=args.step_size, on_progress=progress.update,
@@ -260,7 +266,8 @@ def _plan(args: argparse.Namespace) -> int:
           f"valid_moves={s.valid_moves} rejected_moves={s.rejected_moves} "
           f"collision_checks={s.collision_checks} time={s.time_s:.3f}s setup_time={s.setup_time_s:.3f}s "
           f"first_solution_sample={s.first_solution_sample}"
-          + (f" steer_time={s.steer_time_s:.3f}s" if args.model else ""), flush=True)
+          + (f" steer_time={s.steer_time_s:.3f}s" if args.model else f" steer={_steer_kind(args)}")
+          + (f" field_time={s.field_time_s:.3f}s" if s.field_time_s else ""), flush=True)
     if result.status in (Status.INVALID_START, Status.INVALID_GOAL):
         raise InvalidInputError(_in_collision(problem, result.status, args.collision))
     if args.out:
@@ -332,6 +339,14 @@ class _Progress:
             else:
                 self.stream.write(line + "\n")
             self.stream.flush()
+
+
+def _steer_kind(args: argparse.Namespace) -> str:
+    """'cue' or 'classic': ``--steer``, with 'auto' the cue on a map file (the better of the two
+    there: docs/benchmarks.md) and plain RRT* elsewhere."""
+    if args.steer != "auto":
+        return args.steer
+    return "cue" if Path(args.world).suffix.lower() in MAP_SUFFIXES else "classic"
 
 
 def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:

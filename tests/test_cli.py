@@ -372,7 +372,7 @@ def test_a_joblib_without_the_pool_it_used_to_keep_is_a_warning(monkeypatch, cap
 
 
 
-def test_cue_plans_rrtstar_pulled_along_the_field_and_refuses_a_model_beside_it(tmp_path):
+def test_a_map_file_plans_with_the_cue_by_default_and_refuses_a_model_beside_a_steer(tmp_path):
     grid = ["." * 40] * 40
     walls = [list(row) for row in grid]
     for k, r in enumerate(range(8, 39, 8)):                # walls with a gap at alternating ends
@@ -382,6 +382,19 @@ def test_cue_plans_rrtstar_pulled_along_the_field_and_refuses_a_model_beside_it(
     text = "type octile\nheight 40\nwidth 40\nmap\n" + "\n".join("".join(r) for r in walls) + "\n"
     (tmp_path / "zigzag.map").write_text(text)
     where = ["--world", str(tmp_path / "zigzag.map"), "--start", "2.5", "37.5", "--goal", "37.5", "2.5"]
-    run = derrt_cli("plan", *where, "--cue", "--step-size", "2", "--samples", "4000")
-    assert run.returncode == 0 and "status=EXACT" in run.stdout, (run.stdout, run.stderr)
-    fails(derrt_cli("plan", *where, "--cue", "--model", "occupancy_gru"), "--cue", "--model")
+    run = derrt_cli("plan", *where, "--steer", "cue", "--step-size", "2", "--samples", "4000")
+    assert run.returncode == 0 and "status=EXACT" in run.stdout and "steer=cue" in run.stdout, \
+        (run.stdout, run.stderr)
+    # no --steer on a map file: the cue at its 4-cell step, the field's cost reported
+    auto = derrt_cli("plan", *where, "--samples", "4000")
+    assert auto.returncode == 0 and "steer=cue" in auto.stdout and "field_time=" in auto.stdout, auto.stdout
+    # plain RRT* on request, at its own default step (a fifth of the diagonal), grows another tree
+    classic = derrt_cli("plan", *where, "--steer", "classic", "--samples", "4000")
+    assert "steer=classic" in classic.stdout and "field_time" not in classic.stdout, classic.stdout
+    assert _field(classic.stdout, "nodes") != _field(auto.stdout, "nodes")
+    fails(derrt_cli("plan", *where, "--steer", "cue", "--model", "occupancy_gru"), "--steer cue", "--model")
+    fails(derrt_cli("plan", *where, "--steer", "classic", "--model", "occupancy_gru"), "--steer classic")
+
+
+def _field(stdout: str, name: str) -> str:
+    return next(w.split("=", 1)[1] for w in stdout.split() if w.startswith(name + "="))

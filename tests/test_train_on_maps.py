@@ -173,7 +173,7 @@ def test_train_on_maps_errors(site, tmp_path, capsys):
 
 
 def test_the_readme_commands_plan_with_the_shipped_model_on_a_movingai_and_a_ros_map(site, tmp_path):
-    # README: derrt plan --world MAP --start X Y --goal X Y --model occupancy_gru / --cue, on a ROS map too
+    # README: derrt plan --world MAP --start X Y --goal X Y --model occupancy_gru, or the cue steer (the default there), on a ROS map too
     assert derrt.models.pretrained("occupancy_gru").steering_.k == training.RECIPES["occupancy_gru"].steering["k"]
     assert cli(["plan", "--world", str(site / "a.map"), "--start", "5.5", "5.5", "--goal", "40.5", "40.5",
                 "--model", "occupancy_gru", "--samples", "400", "--out", str(tmp_path / "a.png")]) == 0
@@ -185,7 +185,7 @@ def test_the_readme_commands_plan_with_the_shipped_model_on_a_movingai_and_a_ros
     assert cli(["plan", "--world", str(site / "site.yaml"), "--start", "-0.25", "4.75", "--goal", "12.25", "16.75",
                 "--model", "occupancy_gru", "--samples", "400", "--time-limit", "5"]) == 0
     assert cli(["plan", "--world", str(site / "a.map"), "--start", "5.5", "5.5", "--goal", "40.5", "40.5",
-                "--cue", "--step-size", "4", "--time-limit", "1.5", "--out", str(tmp_path / "cue.png")]) == 0
+                "--step-size", "4", "--time-limit", "1.5", "--out", str(tmp_path / "cue.png")]) == 0
 
 
 def test_train_writes_nothing_unless_told_where_and_the_cli_saves_in_the_current_folder(
