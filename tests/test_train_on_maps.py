@@ -173,7 +173,7 @@ def test_train_on_maps_errors(site, tmp_path, capsys):
 
 
 def test_the_readme_commands_plan_with_the_shipped_model_on_a_movingai_and_a_ros_map(site, tmp_path):
-    # README: derrt plan --world MAP --start X Y --goal X Y --model occupancy_gru, or the cue steer (the default there), on a ROS map too
+    # README: derrt plan --world MAP --start X Y --goal X Y [--model occupancy_gru], on a ROS map too
     assert derrt.models.pretrained("occupancy_gru").steering_.k == training.RECIPES["occupancy_gru"].steering["k"]
     assert cli(["plan", "--world", str(site / "a.map"), "--start", "5.5", "5.5", "--goal", "40.5", "40.5",
                 "--model", "occupancy_gru", "--samples", "400", "--out", str(tmp_path / "a.png")]) == 0
