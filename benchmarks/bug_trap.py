@@ -25,6 +25,7 @@ Protocol (docs/benchmarks.md has the figures):
     python benchmarks/bug_trap.py --quick    # 8 runs of 3,000 samples, about a minute
     python benchmarks/bug_trap.py --sweep    # k and classic weight on the val split
     python benchmarks/bug_trap.py --sweep --model FILE.npz --ks 10,40 --weights 0,0.2 --no-rrt
+    python benchmarks/bug_trap.py --sweep --ks 10,20,40 --weights 0,0.2 --clearance on   # with the mask
     python benchmarks/bug_trap.py --replot   # redraw the figure from the CSV
 """
 
@@ -201,24 +202,26 @@ SWEEP_SECONDS = 0.5
 
 
 def sweep(runs: int, n_jobs: int, modes=("candidates",), model: str = "bug_trap_gru", ks=(10, 20, 40, 80),
-          weights=(0.0, 0.2, 0.5), rrt: bool = True) -> str:
-    """Per (mode, k, classic weight) of ``model`` on val: success at 2,000 samples and within
-    SWEEP_SECONDS (runs go on to 6,000 samples, RRT*'s to 10,000), length and valid moves
-    at 4,000 samples."""
-    budgets = [2000, 4000]
-    lines = [f"| mode | k | classic weight | val success @2000 | val success within {SWEEP_SECONDS} s | "
-             "val length @4000 (solved) | valid moves @4000 |", "|---|---:|---:|---:|---:|---:|---:|"]
-    configs = [("candidates", k, w) for k in ks for w in weights if "candidates" in modes] \
-        + [("proposal", None, w) for w in weights if "proposal" in modes]
-    for (mode, k, w), planner in [(c, "DeRRT*/GRU") for c in configs] + [(("—", "—", "—"), "RRT*")] * rrt:
-        overrides = None if planner == "RRT*" else {"k": k, "classic_weight": w, "mode": mode}
+          weights=(0.0, 0.2, 0.5), rrt: bool = True, clearances=(False,)) -> str:
+    """Per (mode, k, classic weight, clearance) of ``model`` on val: success at 1,000, 2,000 and
+    4,000 samples and within SWEEP_SECONDS (runs go on to 6,000 samples, RRT*'s to 10,000),
+    length and valid moves at 4,000 samples."""
+    budgets = [1000, 2000, 4000]
+    lines = ["| mode | k | classic weight | clearance | val success @1000 / @2000 / @4000 | "
+             f"val success within {SWEEP_SECONDS} s | val length @4000 (solved) | valid moves @4000 |",
+             "|---|---:|---:|---|---:|---:|---:|---:|"]
+    configs = [("candidates", k, w, c) for c in clearances for k in ks for w in weights if "candidates" in modes] \
+        + [("proposal", None, w, False) for w in weights if "proposal" in modes]
+    for (mode, k, w, c), planner in [(x, "DeRRT*/GRU") for x in configs] + [(("—", "—", "—", "—"), "RRT*")] * rrt:
+        overrides = None if planner == "RRT*" else {"k": k, "classic_weight": w, "mode": mode, "clearance": c}
         longer = [10_000] if planner == "RRT*" else [6000]   # past SWEEP_SECONDS for every setting
         rows = run_all([planner], runs, budgets + longer, "val", n_jobs, overrides, model=model)
-        succ = float(np.isfinite(costs_at(rows, 2000)).mean())
+        succ = " / ".join(f"{100 * float(np.isfinite(costs_at(rows, b)).mean()):.0f}%" for b in budgets)
         in_time = success_by_time(rows, SWEEP_SECONDS).mean()
         vf = statistics.mean(float(r["valid@4000"]) for r in rows)
         label = "RRT*" if planner == "RRT*" else mode
-        lines.append(f"| {label} | {k or '—'} | {w} | {100 * succ:.0f}% | "
+        clear = c if planner == "RRT*" else ("on" if c else "off")
+        lines.append(f"| {label} | {k or '—'} | {w} | {clear} | {succ} | "
                      f"{100 * in_time:.0f}%{stopped_early(rows, SWEEP_SECONDS)} | "
                      f"{fmt(*mean_ci(costs_at(rows, 4000)))} | {vf:.3f} |")
         print(lines[-1], flush=True)
@@ -258,6 +261,8 @@ def main() -> int:
     ap.add_argument("--ks", default="10,20,40,80", help="--sweep: the candidate counts (comma-separated)")
     ap.add_argument("--weights", default="0,0.2,0.5", help="--sweep: the classic weights (comma-separated)")
     ap.add_argument("--no-rrt", action="store_true", help="--sweep: leave out the RRT* row")
+    ap.add_argument("--clearance", default="off",
+                    help="--sweep: with the clearance mask off, on, or both ('off,on')")
     ap.add_argument("--time-split", action="store_true", help="where DeRRT*/GRU's time per iteration goes")
     ap.add_argument("--replot", action="store_true", help="redraw bug_trap_length.png from bug_trap.csv")
     add_run_options(ap)
@@ -283,9 +288,13 @@ def main() -> int:
     if args.sweep:
         table = sweep(10 if args.quick else 60, args.jobs, tuple(args.modes.split(",")), args.model,
                       tuple(int(k) for k in args.ks.split(",")), tuple(float(w) for w in args.weights.split(",")),
-                      not args.no_rrt)
+                      not args.no_rrt, tuple(c == "on" for c in args.clearance.split(",")))
         text = f"## DeRRT*/GRU ({args.model}) settings on the bug trap's val split\n\n" + table
-        name = "" if args.model == "bug_trap_gru" else "_" + Path(args.model).stem
+        name = ("" if args.model == "bug_trap_gru" else "_" + Path(args.model).stem) \
+            + ("_clearance" if "on" in args.clearance.split(",") else "")
+        text = text.replace("settings on the bug trap's val split\n\n",
+                            f"settings on the bug trap's val split\n\nCommand: `python benchmarks/bug_trap.py "
+                            f"{' '.join(sys.argv[1:])}`\n\n")
         write_report((RESULTS / f"bug_trap_sweep{name}{suffix}.md"), text)
         print(text)
         return 0

@@ -64,13 +64,16 @@ def check_mode(mode: object) -> str:
 @dataclass(frozen=True)
 class SteeringSettings:
     """How a model steers: ``k`` candidates, the classic steer's ``classic_weight`` in
-    the mixture, the steering range (``None``: the model's training step) and the
-    ``mode`` (one of :data:`STEER_MODES`). See :class:`derrt.steering.ModelSteer`."""
+    the mixture, the steering range (``None``: the model's training step), the
+    ``mode`` (one of :data:`STEER_MODES`) and whether the model's choice is kept to the
+    candidates a clearance map certifies free (``clearance``, when any is). See
+    :class:`derrt.steering.ModelSteer`."""
 
     k: int = 10
     classic_weight: float = 0.2
     step_size: float | None = None
     mode: str = "candidates"
+    clearance: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "k", _validate.integer("k", self.k, minimum=1))
@@ -78,6 +81,7 @@ class SteeringSettings:
         object.__setattr__(self, "step_size", _validate.real("step_size", self.step_size, minimum=0.0,
                                                              strict=True, allow_none=True))
         check_mode(self.mode)
+        object.__setattr__(self, "clearance", _validate.flag("clearance", self.clearance))
 
     def override(self, **values) -> SteeringSettings:
         """These settings with every value that is not ``None`` replaced (an explicit value wins)."""
@@ -89,7 +93,7 @@ class SteeringSettings:
     @classmethod
     def from_dict(cls, data: object) -> SteeringSettings:
         """Rebuild saved settings, naming what is wrong with malformed ones."""
-        if not isinstance(data, dict) or set(data) - {"k", "classic_weight", "step_size", "mode"}:
+        if not isinstance(data, dict) or set(data) - {"k", "classic_weight", "step_size", "mode", "clearance"}:
             raise InvalidInputError(f"malformed steering settings {data!r}")
         return cls(**data)
 

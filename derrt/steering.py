@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import _validate
+from .clearance import clearance_map
 from .exceptions import InvalidInputError, InvalidTypeError
 from .observers import FieldObserver, Observer, ProposalObserver, RasterObserver, RowObserver
 from .problem import Problem
@@ -311,7 +312,7 @@ class ModelSteer(Steer):
 
     def __init__(self, model, k: int | None = None, classic_weight: float | None = None,
                  classic_sigma: float = 0.25, argmax: bool = False, *, step_size: float | None = None,
-                 mode: str | None = None, batch: bool = True) -> None:
+                 mode: str | None = None, clearance: bool | None = None, batch: bool = True) -> None:
         if not is_sequence_model(model):
             raise InvalidTypeError(
                 f"model must be a derrt sequence model (see derrt.seam.SequenceModel), got "
@@ -325,9 +326,13 @@ class ModelSteer(Steer):
         elif not isinstance(carried, SteeringSettings):
             raise InvalidTypeError(f"model.steering_ must be a derrt.models.SteeringSettings, got {carried!r}")
         self.model = model
-        self.settings = carried.override(k=k, classic_weight=classic_weight, step_size=step_size, mode=mode)
+        self.settings = carried.override(k=k, classic_weight=classic_weight, step_size=step_size, mode=mode,
+                                         clearance=clearance)
         self.k, self.classic_weight = self.settings.k, self.settings.classic_weight
         self.mode = self.settings.mode
+        if self.settings.clearance and self.mode != "candidates":
+            raise InvalidInputError("clearance=True keeps the model's choice to certified candidates: it needs "
+                                    "mode='candidates'")
         if self.mode == "proposal":
             _check_proposal(model)
         self.classic_sigma = _validate.real("classic_sigma", classic_sigma, minimum=0.0, strict=True)
@@ -351,6 +356,8 @@ class ModelSteer(Steer):
             t0 = time.perf_counter()
             observer.distance_field(problem, step_size)
             self.field_time_s = time.perf_counter() - t0
+        # the walls' clearance, for keeping the model's choice to motions surely free (setup)
+        self._clearance = clearance_map(problem.world, problem.robot_radius) if self.settings.clearance else None
         root = np.asarray(self.model.initial_state(problem, step_size=step_size), dtype=float)
         self.tree = tree
         self.states = np.empty((len(tree.costs), root.shape[0]))
@@ -459,19 +466,27 @@ class ModelSteer(Steer):
             features = self.model.observe_rows(self.problem, x_near[r], candidates[r], step)
             log_p, nxt = self.model.score_rows(self.states[nodes], x_near[r], candidates[r], mu[r], features)
             log_p = np.array(log_p, dtype=float)
-            last = None
+            last = valid = None
             crossing = ~inside[r]
             if crossing.any():
                 valid = np.ones(log_p.shape, dtype=bool)
                 valid[crossing] = ((candidates[r[crossing]] >= self._low)
                                    & (candidates[r[crossing]] <= self._high)).all(axis=2)
+            if self._clearance is not None:   # the certified candidates, in rows that have any
+                free = self._clearance.certified(x_near[r][:, None, :], candidates[r])
+                if valid is not None:
+                    free &= valid
+                some = free.any(axis=1)
+                if some.any():
+                    valid = np.where(some[:, None], free, True if valid is None else valid)
+            if valid is not None:
                 log_p[~valid] = -np.inf
                 last = k - 1 - valid[:, ::-1].argmax(axis=1)         # the last candidate kept
             top = log_p.max(axis=1, keepdims=True)
             with np.errstate(invalid="ignore"):
                 e = np.exp(log_p - top)     # unnormalised where the top is finite: the draw scales by the total
             for i in (~np.isfinite(top[:, 0])).nonzero()[0]:
-                keep = slice(None) if last is None else valid[i]
+                keep = slice(None) if valid is None else valid[i]
                 e[i] = 0.0
                 e[i, keep] = _softmax(log_p[i, keep])
             chosen[r] = _draw_rows(np.cumsum(e, axis=1), (u[r] - w) / (1.0 - w), last)
@@ -563,22 +578,43 @@ class ModelSteer(Steer):
         w, u = self.classic_weight, self._pick[j]
         self._next_states = None
         if self.argmax:
-            log_p = self._score(i_near, x_near, candidates, mu)
+            log_p, _ = self._certified(x_near, candidates, self._score(i_near, x_near, candidates, mu))
             i = int(self.choice_probabilities(log_p, candidates, mu).argmax())
         elif u < w:
             # the mixture's classic part, drawn with probability w (u / w is uniform again):
             # the model is not consulted, its state not needed
             i = _draw(np.cumsum(self._classic_probabilities(candidates, mu)), u / w)
         else:
-            log_p = self._score(i_near, x_near, candidates, mu)
+            log_p, kept = self._certified(x_near, candidates, self._score(i_near, x_near, candidates, mu))
             m = log_p.max()
             # unnormalised when finite: the draw scales by the total
-            cs = np.cumsum(np.exp(log_p - m) if np.isfinite(m) else _softmax(log_p))
+            if np.isfinite(m):
+                cs = np.cumsum(np.exp(log_p - m))
+            elif kept is None:
+                cs = np.cumsum(_softmax(log_p))
+            else:   # all the certified ones impossible: uniform over them
+                p = np.zeros(len(log_p))
+                p[kept] = _softmax(log_p[kept])
+                cs = np.cumsum(p)
             i = _draw(cs, (u - w) / (1.0 - w))
+            if kept is not None:
+                i = min(i, int(kept.nonzero()[0][-1]))
         chosen = candidates[i]
         next_states = self._next_states
         self._pending = (i_near, chosen, None if next_states is None else next_states[i])
         return chosen.copy()
+
+    def _certified(self, x_near: np.ndarray, candidates: np.ndarray, log_p: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray | None]:
+        """With ``clearance`` on: ``log_p`` with the candidates whose motion the clearance map does
+        not certify made impossible, and the mask of those kept; unchanged (and None) when
+        it certifies none or all of them, or is off."""
+        if self._clearance is None:
+            return log_p, None
+        free = self._clearance.certified(x_near, candidates)
+        if free.all() or not free.any():
+            return log_p, None
+        return np.where(free, log_p, -np.inf), free
 
     def _score(self, i_near: int, x_near: np.ndarray, candidates: np.ndarray, mu: np.ndarray) -> np.ndarray:
         """The model's log-likelihood of each candidate (its next states kept for the chosen one)."""
