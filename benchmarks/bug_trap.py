@@ -65,7 +65,11 @@ BUDGETS = [500, 1000, 1500, 2000, 2700, 3000, 4000, 5000, 6000, 8000, 10000]
 #: "(paper)": the paper-faithful model (one 21x21 patch, no goal), which reproduces the earlier
 #: figures; "DeRRT*/GRU" the shipped improvement (the same patch plus the way to the goal)
 MODELS = {"DeRRT*/GRU (paper)": "bug_trap_gru_paper", "DeRRT*/GRU": "bug_trap_gru"}
-PLANNERS = ("RRT*", *MODELS)
+#: RRT* pulled along the way out of the trap (the geodesic field), no learning: what the goal-aware
+#: model's cue gives without a model, and a planner a user could pick instead
+PLANNERS = ("RRT*", "CueSteer", *MODELS)
+#: first-solution times the summary reports success within (setup included)
+WITHIN_SECONDS = (0.1, 0.25, 0.5, 1.0)
 #: DeRRT*'s budget whose wall-clock time RRT* gets in the equal-time comparison
 EQUAL_TIME_BUDGET = 4000
 
@@ -75,6 +79,8 @@ def steer_for(planner: str, overrides: dict | None = None, model: str | None = N
     replace some, for the val sweep); ``model`` names another shipped model or a model file."""
     if planner == "RRT*":
         return None
+    if planner == "CueSteer":
+        return derrt.CueSteer()
     return ModelSteer(shipped(model or MODELS[planner]), **(overrides or {}))
 
 
@@ -344,6 +350,12 @@ def main() -> int:
                 md.append(f"- {p} at {b} on those instances: {np.isfinite(d).sum()} solved, mean length "
                           f"{fmt(*mean_ci(d))} (solved ones; RRT*@8000 on the same ones {fmt(*mean_ci(r8))}; "
                           f"paired difference {fmt(*mean_ci(d[np.isfinite(d)] - r8))}).")
+    md += ["\n**Success within a wall-clock time** (first solution, setup included; every run goes on to "
+           f"{budgets[-1]:,} samples):\n",
+           "| planner | " + " | ".join(f"within {t:g} s" for t in WITHIN_SECONDS) + " |",
+           "|---|" + "---:|" * len(WITHIN_SECONDS)]
+    md += [f"| {p} | " + " | ".join(f"{100 * success_by_time(by[p], t).mean():.0f}%{stopped_early(by[p], t)}"
+                                    for t in WITHIN_SECONDS) + " |" for p in PLANNERS]
     md += [f"\nTime per iteration, per valid move and in the steer over the {budgets[-1]}-sample runs "
            "(medians, this run):\n", *time_split(by)]
     for p in MODELS:

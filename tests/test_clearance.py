@@ -92,14 +92,16 @@ def test_an_empty_world_certifies_everything():
 @settings(max_examples=3, deadline=None)
 @given(seed=st.integers(0, 10_000), k=st.sampled_from([None, 7]))
 def test_the_masked_steer_grows_the_same_tree_batched_and_one_by_one_with_mostly_valid_moves(seed, k):
-    model = pretrained("bug_trap_gru")
+    # the paper's model (no cue: it steers into the trap's walls half the time), its model part alone
+    model = pretrained("bug_trap_gru_paper")
     problem = bug_trap("val", seed % 50).problem
-    a = derrt.plan(problem, steer=ModelSteer(model, k=k, clearance=True), max_samples=600, seed=seed)
-    b = derrt.plan(problem, steer=ModelSteer(model, k=k, clearance=True, batch=False), max_samples=600, seed=seed)
+    masked = {"k": k, "classic_weight": 0.0, "clearance": True}
+    a = derrt.plan(problem, steer=ModelSteer(model, **masked), max_samples=600, seed=seed)
+    b = derrt.plan(problem, steer=ModelSteer(model, **masked, batch=False), max_samples=600, seed=seed)
     assert np.array_equal(a.tree.nodes, b.tree.nodes) and np.array_equal(a.tree.parents, b.tree.parents)
     assert (a.stats.valid_moves, a.stats.rejected_moves) == (b.stats.valid_moves, b.stats.rejected_moves)
     assert_tree_consistent(problem, a.tree)
-    plain = derrt.plan(problem, steer=ModelSteer(model, k=k), max_samples=600, seed=seed)
+    plain = derrt.plan(problem, steer=ModelSteer(model, k=k, classic_weight=0.0), max_samples=600, seed=seed)
     # the mask keeps the model's choice to certified motions: far fewer rejected moves
     assert a.stats.rejected_moves < 0.6 * plain.stats.rejected_moves
     assert a.stats.valid_moves / a.stats.samples > 0.6   # measured 0.66-0.9 (fewer candidates: fewer certified)

@@ -46,7 +46,7 @@ def _bug_trap_gru():
     from ..observers import LocalPatch
     from .gru import GRUSteering
 
-    return GRUSteering(LocalPatch(21, goal=True), epochs=60, patience=8, seed=0)
+    return GRUSteering(LocalPatch(21, goal=True, cue=True), epochs=60, patience=8, seed=0)
 
 
 def _bug_trap_gru_paper():
@@ -142,10 +142,12 @@ RECIPES = {
                                  {"k": 80, "classic_weight": 0.0, "mode": "candidates"},
                                  "python benchmarks/narrow_passage.py --sweep gru"),
     "bug_trap_gru": Recipe("bug_trap", 1000, 10_000,
-                           "CNN-GRU 2x32 over 21x21 patches that also sees the way to the goal, 1,000 RRT* "
-                           "traces of 10k iterations", _bug_trap_gru,
-                           {"k": 40, "classic_weight": 0.0, "mode": "candidates"},
-                           "python benchmarks/bug_trap.py --sweep"),
+                           "CNN-GRU 2x32 over 21x21 patches that also sees the way to the goal and the way "
+                           "out of the trap (the geodesic field's cue), 1,000 RRT* traces of 10k iterations, "
+                           "every path shortcut", _bug_trap_gru,
+                           {"k": 40, "classic_weight": 0.0, "mode": "candidates", "clearance": True},
+                           "python benchmarks/bug_trap.py --sweep --ks 20,40 --weights 0,0.2 --clearance off,on",
+                           teacher=_shortcut),
     "bug_trap_gru_paper": Recipe("bug_trap", 1000, 10_000,
                                  "the paper-faithful configuration: CNN-GRU 2x32 over 21x21 patches, the same "
                                  "traces", _bug_trap_gru_paper,
