@@ -18,7 +18,9 @@ pay once.
 
 **The grid.** A grid world's own cells, two at a time (a cell of the field is free
 when all four of its cells are) when that still connects the start to the goal, else
-one at a time; a world of polygons is rasterised at about 256 cells a side. A cell is
+one at a time; a world of polygons is drawn at about 256 cells a side (the cells its
+edges pass through or whose centre is inside an obstacle: :func:`derrt.clearance.obstacle_cells`,
+about 15 ms against the exact raster's 130 ms on the bug trap). A cell is
 free for a robot of radius ``r`` when its centre is more than ``r`` plus half a cell
 from every blocked cell centre. The field is a hint, not a plan: the planner still
 checks every motion, and where no grid path reaches the goal (a way narrower than the
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate
+from .clearance import obstacle_cells
 from .exceptions import InvalidInputError, InvalidTypeError
 from .problem import Problem
 
@@ -117,7 +120,8 @@ def _compute(problem: Problem, lookahead: float, factor: int) -> DistanceField:
         blocked, cell = world.grid, float(world.cell_size)
     else:
         cell = float(world.extent.max()) / POLYGON_CELLS
-        blocked = world.occupancy(cell)
+        edge_cells, inside = obstacle_cells(world, cell)
+        blocked = edge_cells | inside
     free = _free_for(blocked, cell, problem.robot_radius)
     if factor > 1:
         free, cell = _pair(free, factor), cell * factor
