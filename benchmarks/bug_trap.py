@@ -1,11 +1,13 @@
-"""The bug trap: length, valid moves and success against samples and time, RRT* against two DeRRT*/GRU.
+"""The bug trap: length, valid moves and success against samples and time: RRT*, CueSteer, two DeRRT*/GRU.
 
 Protocol (docs/benchmarks.md has the figures):
 - test instances ``bug_trap("test", i)`` for i in 0..runs-1: the trap rotated and moved at
   random, start in the chamber, goal outside; step size 4, goal radius 2, goal bias
   0.05, point robot; planner seed i. The models are the shipped ``bug_trap_gru_paper`` (the
   paper's CNN-GRU over 21x21 raster patches) and ``bug_trap_gru`` (the same, also seeing the
-  way to the goal), both trained on the same 1,000 RRT* traces of the *train* split only,
+  way to the goal and the way out of the trap, learning from the shortcut paths, and drawing
+  among the candidates the clearance map certifies free), both trained on the same 1,000
+  RRT* traces of the *train* split only,
   each with the steering settings it carries, chosen on the val split (``--sweep``,
   ``--sweep --model bug_trap_gru_paper``), never on test.
 - equal wall-clock time, paired, per model: on each instance RRT* (same seed) plans for the
