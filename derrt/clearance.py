@@ -6,9 +6,10 @@ checker makes the moves valid but costs as much as the model does. A clearance m
 answers "is this motion surely free?" in a few array reads per candidate instead:
 
 - **Clearance** is the distance from a point to the nearest obstacle, less the
-  robot's radius. The map keeps a lower bound of it at the centre of every cell of
-  a grid over the world (exact for a world of polygons, from the distance transform
-  for a grid world); at any other point it subtracts the point's distance to its
+  robot's radius and the collision checkers' contact tolerance. The map keeps a lower
+  bound of it at the centre of every cell of a grid over the world (from a distance
+  transform: of the blocked cells for a grid world, of the cells the edges pass
+  through for polygons); at any other point it subtracts the point's distance to its
   cell's centre (clearance is 1-Lipschitz), so :meth:`ClearanceMap.at` never
   overstates it.
 - **A motion is certified free** (:meth:`ClearanceMap.certified`) when the discs of
@@ -30,9 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from shapely.geometry import MultiPolygon
+from shapely.geometry.polygon import orient
 
 from . import _validate
-from .collision import ring_edges
+from .collision import CONTACT_TOL, ring_edges
 from .exceptions import InvalidInputError, InvalidTypeError
 from .world import World
 
@@ -43,6 +46,8 @@ POLYGON_CELLS = 256
 #: Point-to-edge distances computed per NumPy call (memory, not speed).
 _PAIRS_PER_CALL = 1 << 21
 _HALF_DIAGONAL = math.sqrt(0.5)
+#: How far (in cells) an edge's samples are moved into their obstacle before they mark cells.
+_NUDGE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -80,13 +85,14 @@ class ClearanceMap:
 
         Each point's clearance is read as its cell's least (the centre's bound less half a
         diagonal): one array read per point, a little more cautious than :meth:`at`."""
+        pieces = _validate.integer("pieces", pieces, minimum=1)
         a = np.asarray(starts, dtype=float)
         d = np.asarray(ends, dtype=float) - a
         inv = 1.0 / self.cell
         t = (np.arange(pieces + 1) * (1.0 / pieces))[:, None]
         u = ((a - self.low) * inv)[..., None, :] + t * (d * inv)[..., None, :]     # (..., pieces + 1, 2)
-        cells = np.minimum(u.astype(np.intp), self._last) @ self._strides          # (a point below the
-        c = self._floor.take(cells, mode="clip")                                     # bounds reads row 0)
+        cells = np.minimum(u.astype(np.intp), self._last) @ self._strides          # (a point outside the
+        c = self._floor.take(cells, mode="clip")                                     # bounds reads some cell)
         gap = np.sqrt(np.einsum("...i,...i->...", d, d)) * ((1.0 + 1e-9) / pieces) + 1e-12
         return ((c[..., :-1] + c[..., 1:]) > gap[..., None]).all(axis=-1)
 
@@ -112,7 +118,9 @@ def _compute(world: World, robot_radius: float) -> ClearanceMap:
     else:
         cell = float(world.extent.max()) / POLYGON_CELLS
         centre = _polygon_clearance(world, cell)
-    return ClearanceMap(world.low.copy(), cell, centre - robot_radius, time.perf_counter() - t0)
+    # contact within the checkers' tolerance collides too
+    margin = robot_radius + CONTACT_TOL * world.diagonal
+    return ClearanceMap(world.low.copy(), cell, centre - margin, time.perf_counter() - t0)
 
 
 def _grid_clearance(blocked: np.ndarray, cell: float) -> np.ndarray:
@@ -134,15 +142,25 @@ def obstacle_cells(world: World, cell: float) -> tuple[np.ndarray, np.ndarray]:
     about ten times faster (15 against 130 ms at 256 cells a side on the bug trap)."""
     nx, ny = (np.ceil(world.extent / cell - 1e-9)).astype(int)
     edge_cells = np.zeros((ny, nx), dtype=bool)
-    edges = list(ring_edges(world.obstacle_union))
+    union = world.obstacle_union
+    polygons = union.geoms if isinstance(union, MultiPolygon) else [union]
+    # counter-clockwise shells, clockwise holes: the obstacle lies left of every edge
+    edges = [e for poly in polygons if not poly.is_empty for e in ring_edges(orient(poly, 1.0))]
     if not edges:
         return edge_cells, edge_cells.copy()
     a = np.concatenate([e[0] for e in edges])
     b = np.concatenate([e[1] for e in edges])
-    n = np.maximum(np.ceil(np.hypot(*(b - a).T) / (0.5 * cell)).astype(np.intp), 1)   # samples <= cell / 2 apart
+    length = np.maximum(np.hypot(*(b - a).T), 1e-300)
+    n = np.maximum(np.ceil(length / (0.5 * cell)).astype(np.intp), 1)   # samples <= cell / 2 apart
     edge = np.repeat(np.arange(len(a)), n + 1)
     t = (np.arange(len(edge)) - np.repeat(np.cumsum(n + 1) - (n + 1), n + 1)) / n[edge]
-    p = a[edge] + t[:, None] * (b - a)[edge]
+    d = b - a
+    # each sample nudged a hair into its obstacle, and the end ones a hair along their edge: an
+    # edge or a corner on a cell line marks the obstacle's cell, not the free one beside it
+    hair = _NUDGE * cell / length
+    t = np.clip(t, hair[edge], 1.0 - hair[edge])
+    inward = hair[:, None] * np.stack([-d[:, 1], d[:, 0]], axis=1)
+    p = a[edge] + t[:, None] * d[edge] + inward[edge]
     col = np.clip(((p[:, 0] - world.low[0]) / cell).astype(np.intp), 0, nx - 1)
     row = np.clip(((p[:, 1] - world.low[1]) / cell).astype(np.intp), 0, ny - 1)
     edge_cells[row, col] = True
@@ -153,11 +171,13 @@ def obstacle_cells(world: World, cell: float) -> tuple[np.ndarray, np.ndarray]:
 def _polygon_clearance(world: World, cell: float) -> np.ndarray:
     """From each cell's centre to the obstacles (0 inside one), a lower bound: the distance
     transform from the cells the obstacles' edges pass through. Every edge point is within a
-    quarter cell of a point sampled on it, whose cell's centre is within half a diagonal."""
+    quarter cell (and two nudges) of a point sampled on it, whose cell's centre is within half
+    a diagonal."""
     edge_cells, inside = obstacle_cells(world, cell)
     if not edge_cells.any():
         return np.full(edge_cells.shape, np.inf)
     from scipy.ndimage import distance_transform_edt
 
     to_centre = distance_transform_edt(~edge_cells) * cell
-    return np.where(inside | edge_cells, 0.0, np.maximum(to_centre - (_HALF_DIAGONAL + 0.25) * cell, 0.0))
+    margin = (_HALF_DIAGONAL + 0.25 + 2.0 * _NUDGE) * cell
+    return np.where(inside | edge_cells, 0.0, np.maximum(to_centre - margin, 0.0))

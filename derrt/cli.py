@@ -104,7 +104,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--steer", choices=("auto", "classic", "cue"), default="auto",
                    help="RRT*'s steer without --model: 'cue' pulls it along the way around the obstacles "
                         "(derrt.CueSteer: the geodesic distance-to-goal field, computed within the plan's time; "
-                        f"step {CUE_STEP_CELLS:g} cells unless --step-size), 'classic' is plain RRT*; 'auto' "
+                        f"on a grid, step {CUE_STEP_CELLS:g} cells unless --step-size), 'classic' is plain RRT*; "
+                        "'auto' "
                         "(default) is 'cue' on a map file, 'classic' on any other world")
     p.add_argument("--k", type=int, default=None, help="DeRRT* candidates per expansion (default: the model's)")
     p.add_argument("--classic-weight", type=float, default=None,
@@ -247,8 +248,8 @@ def _plan(args: argparse.Namespace) -> int:
             from .steering import CueSteer
 
             steer = CueSteer()
-            if step is None:   # the step it was measured and tuned at: a few of the map's cells
-                step = CUE_STEP_CELLS * (problem.world.cell_size or 1.0)
+            if step is None and problem.world.grid is not None:   # where it was measured: a few cells
+                step = CUE_STEP_CELLS * problem.world.cell_size
         step = args.step_size if args.step_size is not None else step
         with _Progress(args) as progress:
             result = plan(problem, step_size=step, on_progress=progress.update, steer=steer, **common)

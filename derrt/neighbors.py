@@ -284,7 +284,7 @@ class CellRows:
     def ball(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
         """(indices, squared distances) of the points within ``r`` of ``x``, unordered."""
         table, starts, nx, end = self.table, self.starts, self.nx, self.size + self.added
-        if not r < np.inf:      # all of them (math.inf // c would overflow int)
+        if not r < 1e15 * self.cell:      # all of them (a huge radius over the cells would overflow int)
             near = table[:, :end]
         else:
             c, px, py = self.cell, float(x[0]), float(x[1])

@@ -331,8 +331,10 @@ class ModelSteer(Steer):
         self.k, self.classic_weight = self.settings.k, self.settings.classic_weight
         self.mode = self.settings.mode
         if self.settings.clearance and self.mode != "candidates":
-            raise InvalidInputError("clearance=True keeps the model's choice to certified candidates: it needs "
-                                    "mode='candidates'")
+            if clearance:   # asked for: an error; carried by the model: proposal mode has no candidates
+                raise InvalidInputError("clearance=True keeps the model's choice to certified candidates: it "
+                                        "needs mode='candidates'")
+            self.settings = self.settings.override(clearance=False)
         if self.mode == "proposal":
             _check_proposal(model)
         self.classic_sigma = _validate.real("classic_sigma", classic_sigma, minimum=0.0, strict=True)

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 import derrt
 from derrt.clearance import ClearanceMap, clearance_map
+from derrt.collision import make_checker
 from derrt.envs import bug_trap
 from derrt.models import pretrained
 from derrt.steering import ModelSteer
@@ -79,6 +80,10 @@ def test_bad_input_is_refused_by_name():
         clearance_map(bug_trap("val", 0).problem.world, -1.0)
     with pytest.raises(derrt.InvalidInputError, match="mode='candidates'"):
         ModelSteer(pretrained("bug_trap_gru"), clearance=True, mode="proposal")
+    # carried by the model, the mask gives way to proposal mode (which has no candidates)
+    assert not ModelSteer(pretrained("bug_trap_gru"), mode="proposal").settings.clearance
+    with pytest.raises(derrt.InvalidInputError, match="pieces"):
+        clearance_map(bug_trap("val", 0).problem.world).certified(np.zeros(2), np.ones(2), pieces=0)
     with pytest.raises(derrt.InvalidTypeError, match="clearance"):
         ModelSteer(pretrained("bug_trap_gru"), clearance=1)
 
@@ -105,3 +110,28 @@ def test_the_masked_steer_grows_the_same_tree_batched_and_one_by_one_with_mostly
     # the mask keeps the model's choice to certified motions: far fewer rejected moves
     assert a.stats.rejected_moves < 0.6 * plain.stats.rejected_moves
     assert a.stats.valid_moves / a.stats.samples > 0.6   # measured 0.66-0.9 (fewer candidates: fewer certified)
+
+
+def test_contact_within_the_checkers_tolerance_is_not_certified():
+    grid = np.zeros((10, 10), dtype=bool)
+    grid[9, 9] = True                                  # the cell [9, 10] x [9, 10]
+    problem = derrt.Problem(derrt.World.from_occupancy(grid), (0.5, 0.5), (5.0, 5.0))
+    d = 3e-9                                           # inside the contact tolerance (1e-9 x diagonal)
+    start, end = np.array([1.0, 1.0]), np.full(2, 9.0 - d)
+    for backend in ("grid", "geos", "vector"):
+        assert not make_checker(problem.world, 0.0, backend).motion_valid(start, end)
+    assert not clearance_map(problem.world).certified(start, end)
+
+
+def test_a_gap_one_cell_wide_between_edges_on_cell_lines_stays_open():
+    """Obstacles whose edges lie on the polygon raster's cell lines mark their own cells, not the
+    free ones beside them: the distance field still finds the way through a one-cell gap."""
+    from derrt.clearance import obstacle_cells
+    from derrt.distance_field import distance_field
+
+    world = derrt.World([(0, 256), (0, 256)], [shapely.box(0, 120, 100, 136), shapely.box(101, 120, 256, 136)])
+    edge, inside = obstacle_cells(world, 1.0)
+    assert not (edge | inside)[120:136, 100].any() and (edge | inside)[120:136, 99].all()
+    assert np.array_equal(edge | inside, world.occupancy(1.0))
+    problem = derrt.Problem(world, (100.5, 60.5), (100.5, 200.5), goal_radius=1.0)
+    assert distance_field(problem, 4.0).reaches(problem.start)

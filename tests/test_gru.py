@@ -316,7 +316,8 @@ def test_shipped_gru_models_load_and_plan():
     assert_tree_consistent(sc.problem, r.tree)
     trap = pretrained("bug_trap_gru")
     assert isinstance(trap.observer, LocalPatch) and trap.step_size_ == 4.0
-    assert trap.observer.config() == {"size": 21, "resolution": 1.0, "goal": True}
+    assert trap.observer.config() == {"size": 21, "resolution": 1.0, "goal": True, "cue": True}
+    assert trap.steering_.clearance and trap.steering_.k == 40
     paper = pretrained("bug_trap_gru_paper")                # the paper-faithful one: one patch, no goal
     assert paper.observer.config() == {"size": 21, "resolution": 1.0} and paper.net_.channels == 1
     assert [pretrained(n).n_states for n in ("narrow_passage_hmm", "narrow_passage_hmm_paper")] == [4, 3]

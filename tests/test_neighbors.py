@@ -107,3 +107,10 @@ def test_plane_radius_queries_stay_exact_while_the_cells_are_rebinned(seed, spre
             k = int(rng.integers(1, 60))
             got, want = fast.k_nearest(q, k, 10.0), slow.k_nearest(q, k, 10.0)
             np.testing.assert_allclose(np.sort(got[1]), np.sort(want[1]))
+
+
+def test_a_huge_finite_radius_holds_every_point():
+    index = IncrementalKDTree(2, buffer_size=4)
+    for x in np.random.default_rng(0).uniform(0, 10, (40, 2)):
+        index.add(x)
+    assert len(index.within(np.zeros(2), 1e308)[0]) == 40 == len(index.within(np.zeros(2), np.inf)[0])
