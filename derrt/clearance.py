@@ -55,7 +55,8 @@ class ClearanceMap:
     """Lower bounds on the clearance at the centres of a grid's cells (see the module docstring).
 
     ``centre[r, c]`` is for the cell whose lower-left corner is ``low + cell * (c, r)``
-    (row 0 at the lowest y); it already has the robot's radius taken off."""
+    (row 0 at the lowest y); it already has the robot's radius and the contact tolerance
+    taken off."""
 
     low: np.ndarray       # the world's lower corner
     cell: float           # world units per cell

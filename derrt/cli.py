@@ -105,8 +105,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="RRT*'s steer without --model: 'cue' pulls it along the way around the obstacles "
                         "(derrt.CueSteer: the geodesic distance-to-goal field, computed within the plan's time; "
                         f"on a grid, step {CUE_STEP_CELLS:g} cells unless --step-size), 'classic' is plain RRT*; "
-                        "'auto' "
-                        "(default) is 'cue' on a map file, 'classic' on any other world")
+                        "'auto' (default) is 'cue' on a map file, 'classic' on any other world")
     p.add_argument("--k", type=int, default=None, help="DeRRT* candidates per expansion (default: the model's)")
     p.add_argument("--classic-weight", type=float, default=None,
                    help="DeRRT* weight of the classic steer in the mixture, 0-1 (default: the model's)")
