@@ -271,6 +271,77 @@ def ablation(runs: int, jobs: int) -> int:
     return 0
 
 
+def val_episode(model_file: str, n: int, i: int, k: int, weight: float) -> bool:
+    """One val episode of the model saved in ``model_file`` at (k, classic weight)."""
+    sc = roundabout(n, "val", VAL_SEEDS + i)
+    return derrt.simulate(sc, shipped(model_file), samples_per_step=100, seed=VAL_SEEDS + i, k=k,
+                          classic_weight=weight).success
+
+
+def val_row(label: str, model_file: str, runs: int, jobs: int, k: int, weight: float) -> tuple[str, list]:
+    """A report row: success on ``runs`` val episodes per agent count, and their mean."""
+    calls = [(model_file, n, i, k, weight) for n in AGENTS for i in range(runs)]
+    ok = np.array(parallel(val_episode, calls, jobs, label), dtype=float).reshape(len(AGENTS), runs)
+    cells = " | ".join(f"{v:.2f}" for v in ok.mean(axis=1))
+    return f"| {label} | {cells} | {ok.mean():.3f} |", ok.mean(axis=1).tolist()
+
+
+def dagger_rounds(model_name: str, rounds: int, episodes: int, runs: int, jobs: int, foresight: bool,
+                  gate: bool, out: Path) -> int:
+    """DAgger for a per-agent model from the shipped teacher traces; each round on val."""
+    from derrt.dagger import dagger
+    from derrt.models.training import RECIPES
+    from derrt.observers import Agents
+    from derrt.traces import TraceSet
+
+    recipe = RECIPES[model_name]
+    if (foresight or gate) and model_name != "roundabout_gru":
+        raise SystemExit("--foresight and --gate are the GRU's (the HMM emits four of the pair's features and "
+                         "mixes its pairs equally)")
+    k, weight = recipe.steering["k"], recipe.steering["classic_weight"]
+
+    def build():
+        model = recipe.build()
+        if foresight or gate:
+            model = type(model)(Agents(foresight=foresight), gate=gate,
+                                **{n: getattr(model, n) for n in ("epochs", "patience", "seed")})
+        model.progress = False
+        return model
+
+    out.mkdir(parents=True, exist_ok=True)
+    tag = model_name + ("_foresight" if foresight else "") + ("_gate" if gate else "")
+    flags = (" --foresight" if foresight else "") + (" --gate" if gate else "")
+    what = " and ".join(w for w, on in (("foresight features", foresight), ("a learned gate", gate)) if on)
+    t0 = time.perf_counter()
+    md = [f"## DAgger for {model_name}{' with ' + what if what else ''}: each round on val\n",
+          f"Command: `python benchmarks/roundabout.py --dagger {model_name} --rounds {rounds} --episodes "
+          f"{episodes} --runs {runs}{flags}`. Round 0 is the model fitted on the teacher's "
+          f"traces ({RESULTS.name}/roundabout_train_traces.npz); round r adds the teacher's paths from the "
+          f"states the round-(r - 1) model reached on {episodes} new train episodes (1-4 agents), and refits "
+          f"on everything. Success on {runs} val episodes per agent count (seeds {VAL_SEEDS}-"
+          f"{VAL_SEEDS + runs - 1}), k = {k}, classic weight {weight}.\n",
+          "| round | traces | student success on its rollouts | " + " | ".join(f"{n} agents" for n in AGENTS)
+          + " | mean |", "|---|---:|---:|" + "---:|" * len(AGENTS) + "---:|"]
+
+    def on_round(r, model, traces):
+        path = out / f"{tag}_round{r}.npz"
+        model.save(path)
+        row, _ = val_row(f"round {r}", str(path), runs, jobs, k, weight)
+        rollouts = traces.meta.get("student_successes_last", "—")
+        md.append(row.replace(f"| round {r} |", f"| {r} | {len(traces)} | {rollouts} |", 1))
+        print(md[-1], f"({time.perf_counter() - t0:.0f} s)", flush=True)
+        traces.save(out / f"{tag}_round{r}_traces.npz")
+
+    base = TraceSet.load(RESULTS / "roundabout_train_traces.npz")
+    dagger(build, base, rounds, episodes, on_round=on_round, n_jobs=jobs, progress=False, k=k,
+           classic_weight=weight)
+    md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
+    text = "\n".join(md) + "\n"
+    write_report(RESULTS / f"roundabout_dagger_{tag}.md", text)
+    print(text)
+    return 0
+
+
 def paired() -> int:
     """DeRRT* against RRT* on the same test episodes, from the Table II CSV (no planning)."""
     rows = list(csv.DictReader(open(RESULTS / "roundabout.csv")))
@@ -311,6 +382,15 @@ def main() -> int:
     ap.add_argument("--paired", action="store_true", help="DeRRT* against RRT* per episode, from the CSV")
     ap.add_argument("--equal-time", action="store_true",
                     help="time split and RRT* at DeRRT*'s planning time (--runs per agent count, default 30)")
+    ap.add_argument("--dagger", default=None, choices=tuple(MODELS.values()),
+                    help="DAgger rounds for this per-agent model, each round's model on val")
+    ap.add_argument("--rounds", type=int, default=2, help="DAgger rounds after round 0 (default 2)")
+    ap.add_argument("--episodes", type=int, default=200, help="student episodes per DAgger round (default 200)")
+    ap.add_argument("--foresight", action="store_true", help="with --dagger: the Agents observer's foresight "
+                    "features")
+    ap.add_argument("--gate", action="store_true", help="with --dagger: the GRU's learned gate over the pairs")
+    ap.add_argument("--out", type=Path, default=Path("dagger_models"),
+                    help="with --dagger: where each round's model and traces go (default ./dagger_models)")
     ap.add_argument("--jobs", type=int, default=-1)
     add_run_options(ap)
     args = ap.parse_args()
@@ -321,6 +401,9 @@ def main() -> int:
         return sweep(args.sweep, 24, args.jobs)
     if args.ablation:
         return ablation(40, args.jobs)
+    if args.dagger:
+        return dagger_rounds(args.dagger, args.rounds, args.episodes, args.runs or 30, args.jobs, args.foresight,
+                             args.gate, args.out)
     if args.paired:
         return paired()
     if args.equal_time:

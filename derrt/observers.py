@@ -429,8 +429,18 @@ class Agents(_StepThenPoint):
       step) in steering ranges;
     - ``agent_distance``: its distance to p in steering ranges, at most ``reach``.
 
-    So an observation has ``5 + 5 n`` features for n agents: ``feature_names`` lists
-    the layout for one agent. :meth:`pairs` regroups an observation into one
+    With ``foresight=True`` three more features per agent say what its last motion
+    predicts if it keeps it (and the robot stands at p), computed for all points and
+    agents in one vectorised pass:
+
+    - ``agent_closing``: how fast it approaches p, steering ranges per time step
+      (negative when it moves away);
+    - ``agent_time_to_closest``: the time to its closest approach, over ``horizon``
+      time steps, in [0, 1] (0 when it is moving away or standing);
+    - ``agent_miss``: how close it comes, in steering ranges, at most ``reach``.
+
+    So an observation has ``5 + 5 n`` features for n agents (``5 + 8 n`` with
+    foresight): ``feature_names`` lists the layout for one agent. :meth:`pairs` regroups an observation into one
     robot-agent pair per agent plus a *local* pair that sees no agent, the unit a
     per-agent model (:mod:`derrt.models.multiagent`) is trained and run on.
     Everything is invariant to rotating and moving the whole scene.
@@ -442,10 +452,16 @@ class Agents(_StepThenPoint):
     AGENT_FEATURES = ("agent_along", "agent_across", "agent_velocity_along", "agent_velocity_across",
                       "agent_distance")
 
-    def __init__(self, reach: float = 4.0) -> None:
+    FORESIGHT_FEATURES = ("agent_closing", "agent_time_to_closest", "agent_miss")
+
+    def __init__(self, reach: float = 4.0, foresight: bool = False, horizon: float = 10.0) -> None:
         self.reach = _validate.real("reach", reach, minimum=0.0, strict=True)
-        self.feature_names = self.SELF_FEATURES + self.AGENT_FEATURES
-        self.pair_feature_names = self.SELF_FEATURES + self.AGENT_FEATURES + ("agent_present",)
+        self.foresight = _validate.flag("foresight", foresight)
+        self.horizon = _validate.real("horizon", horizon, minimum=0.0, strict=True)
+        per_agent = self.AGENT_FEATURES + (self.FORESIGHT_FEATURES if self.foresight else ())
+        self._per_agent = len(per_agent)
+        self.feature_names = self.SELF_FEATURES + per_agent
+        self.pair_feature_names = self.SELF_FEATURES + per_agent + ("agent_present",)
         self._problem: Problem | None = None
 
     def _prepare(self, problem: Problem) -> None:
@@ -463,7 +479,7 @@ class Agents(_StepThenPoint):
         return 0 if problem.agents is None else len(problem.agents)
 
     def _width(self) -> int:
-        return 5 + 5 * len(self._agent_pos)
+        return 5 + self._per_agent * len(self._agent_pos)
 
     def _point_features(self, p: np.ndarray, step_size: float, out: np.ndarray) -> None:
         """Every feature after the step, of points (..., 2), into ``out[..., 2:]`` (the
@@ -476,10 +492,25 @@ class Agents(_StepThenPoint):
         if n:
             rel = (self._agent_pos - p[..., None, :]) @ self._frame / step_size        # (..., n, 2)
             dist = np.linalg.norm(rel, axis=-1)
-            agent = out[..., 5:].reshape(*p.shape[:-1], n, 5)
+            agent = out[..., 5:].reshape(*p.shape[:-1], n, self._per_agent)
             agent[..., :2] = rel * (self.reach / np.maximum(self.reach, dist))[..., None]
-            agent[..., 2:4] = self._agent_vel / step_size
+            vel = self._agent_vel / step_size
+            agent[..., 2:4] = vel
             agent[..., 4] = np.minimum(dist, self.reach)
+            if self.foresight:
+                self._foresight(rel, dist, vel, agent[..., 5:])
+
+    def _foresight(self, rel: np.ndarray, dist: np.ndarray, vel: np.ndarray, out: np.ndarray) -> None:
+        """Closing speed, time to and distance at the closest approach of agents at ``rel``
+        (..., n, 2) from the points, moving at ``vel`` (n, 2), into ``out`` (..., n, 3)."""
+        approach = -(rel * vel).sum(axis=-1)                       # -d/dt |rel|^2 / 2
+        out[..., 0] = approach / np.maximum(dist, 1e-9)
+        speed2 = (vel * vel).sum(axis=-1)
+        tau = np.clip(approach / np.maximum(speed2, 1e-12), 0.0, self.horizon)   # (..., n)
+        tau = np.where(speed2 > 1e-12, tau, 0.0)
+        out[..., 1] = tau / self.horizon
+        miss = rel + tau[..., None] * vel
+        out[..., 2] = np.minimum(np.linalg.norm(miss, axis=-1), self.reach)
 
     def steps(self, problem: Problem, x_from: np.ndarray, points: np.ndarray, step_size: float) -> np.ndarray:
         if problem is not self._problem:
@@ -498,20 +529,25 @@ class Agents(_StepThenPoint):
         return np.asarray(x_from, dtype=float) + (np.atleast_2d(steps) * step_size) @ self._frame.T
 
     def pairs(self, observations: np.ndarray) -> np.ndarray:
-        """(m, 5 + 5 n) observations -> (m, n + 1, 11) robot-agent pairs: pair 0 is the
-        local one (no agent: zero offset and velocity, distance ``reach``, present 0),
-        pair j the self features with agent j's (present 1)."""
+        """(m, 5 + A n) observations (A features per agent) -> (m, n + 1, 6 + A)
+        robot-agent pairs: pair 0 is the local one (no agent: zero offset and velocity,
+        distance ``reach``; with foresight no closing, no approach, a miss of ``reach``;
+        present 0), pair j the self features with agent j's (present 1)."""
         obs = np.atleast_2d(observations)
-        m, n = len(obs), (obs.shape[1] - 5) // 5
-        out = np.empty((m, n + 1, 11))
+        a = self._per_agent
+        m, n = len(obs), (obs.shape[1] - 5) // a
+        out = np.empty((m, n + 1, 6 + a))
         out[:, :, :5] = obs[:, None, :5]
-        out[:, 0, 5:] = (0.0, 0.0, 0.0, 0.0, self.reach, 0.0)
-        out[:, 1:, 5:10] = obs[:, 5:].reshape(m, n, 5)
-        out[:, 1:, 10] = 1.0
+        local = (0.0, 0.0, 0.0, 0.0, self.reach) + ((0.0, 0.0, self.reach) if self.foresight else ())
+        out[:, 0, 5:] = local + (0.0,)
+        out[:, 1:, 5:5 + a] = obs[:, 5:].reshape(m, n, a)
+        out[:, 1:, 5 + a] = 1.0
         return out
 
     def config(self) -> dict:
-        return {"reach": self.reach}
+        if not self.foresight:
+            return {"reach": self.reach}        # the files written before foresight existed say only this
+        return {"reach": self.reach, "foresight": True, "horizon": self.horizon}
 
 
 _ALL_TRUE = np.ones(4, dtype=bool).view(np.uint32)[0]

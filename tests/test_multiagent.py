@@ -28,6 +28,12 @@ def gru(traces) -> AgentsGRUSteering:
 
 
 @pytest.fixture(scope="module")
+def gated(traces) -> AgentsGRUSteering:
+    """A per-agent GRU with the learned gate over pairs and the foresight features."""
+    return AgentsGRUSteering(Agents(foresight=True), gate=True, hidden=8, embed=8, epochs=3, seed=0).fit(traces)
+
+
+@pytest.fixture(scope="module")
 def hmm(traces) -> AgentsHMMSteering:
     return AgentsHMMSteering(n_states=3, n_iter=10, seed=0).fit(traces)
 
@@ -110,7 +116,7 @@ def _candidates(p: derrt.Problem, k: int = 12, seed: int = 0) -> np.ndarray:
     return p.start + np.random.default_rng(seed).uniform(-6, 6, (k, 2))
 
 
-@pytest.mark.parametrize("which", [pytest.param("gru", marks=pytest.mark.slow), "hmm"])
+@pytest.mark.parametrize("which", [pytest.param("gru", marks=pytest.mark.slow), "hmm", "gated"])
 def test_per_agent_models_are_invariant_to_the_order_of_the_agents(which, request):
     model = request.getfixturevalue(which)
     p = roundabout(5, "test", 4).snapshot(7)
@@ -124,13 +130,13 @@ def test_per_agent_models_are_invariant_to_the_order_of_the_agents(which, reques
         for a, b in ((prob.start, prob.start + [2.0, 1.0]), (prob.start + [2.0, 1.0], prob.start + [5.0, 0.0])):
             state = model.advance(state, a, b, model.observer.observe(prob, a, b[None], 6.0)[0])
         x = prob.start + [5.0, 0.0]
-        feats = (model.observe_candidates if which == "gru" else model.observer.observe)(prob, x, cands, 6.0)
+        feats = (model.observe_candidates if which != "hmm" else model.observer.observe)(prob, x, cands, 6.0)
         log_p, _ = model.score(state, x, cands, None, feats)
         scores.append(log_p)
     np.testing.assert_allclose(scores[0], scores[1], rtol=1e-10, atol=1e-10)
 
 
-@pytest.mark.parametrize("which", ["gru", "hmm"])
+@pytest.mark.parametrize("which", ["gru", "hmm", "gated"])
 @pytest.mark.parametrize("n", [0, 1, 6, 8])
 def test_per_agent_models_plan_with_any_number_of_agents(which, n, request):
     model = request.getfixturevalue(which)
@@ -139,7 +145,7 @@ def test_per_agent_models_plan_with_any_number_of_agents(which, n, request):
     assert_tree_consistent(p, r.tree)
     steer = derrt.steering.ModelSteer(model, k=8)
     derrt.plan(p, steer=steer, max_samples=100, step_size=6.0, seed=1)
-    assert steer.states.shape[1] == (n + 1) * (model.slot_size if which == "gru" else model.n_states)
+    assert steer.states.shape[1] == (n + 1) * (model.n_states if which == "hmm" else model.slot_size)
 
 
 def test_per_agent_hmm_scores_the_mixture_of_one_hmm_per_pair(hmm):
@@ -173,7 +179,7 @@ def test_per_agent_gru_states_match_the_trained_net_on_every_pair(gru, traces):
             np.testing.assert_allclose(gru.state_of_pair(state, j)[:-4], h[:, 0].reshape(-1).numpy(), atol=1e-5)
 
 
-@pytest.mark.parametrize("which", ["gru", "hmm"])
+@pytest.mark.parametrize("which", ["gru", "hmm", "gated"])
 def test_per_agent_models_save_and_load(which, request, tmp_path):
     model = request.getfixturevalue(which)
     model.save(tmp_path / "m.npz")
@@ -181,6 +187,87 @@ def test_per_agent_models_save_and_load(which, request, tmp_path):
     assert type(back) is type(model) and back.observer.reach == model.observer.reach
     p = roundabout(4, "test", 0).snapshot(0)
     np.testing.assert_allclose(back.initial_state(p, 6.0), model.initial_state(p, 6.0))
+
+
+def test_the_gated_gru_keeps_the_trained_nets_gate_and_gaussians_on_every_pair(gated, traces):
+    i = int(np.argmax(traces.columns["n_agents"]))
+    prob, path = traces.problem(i), traces.paths[i]
+    state = gated.initial_state(prob, traces.step_size)
+    for a, b in zip(path[:-1], path[1:]):
+        state = gated.advance(state, a, b, gated.observer.observe(prob, a, b[None], traces.step_size)[0])
+    (item,), _ = gated.sequence_groups(TraceSet(traces.env, traces.split, [path], [traces.seeds[i]],
+                                                traces.step_size, columns={k: [v[i]] for k, v in traces.columns.items()}))
+    assert item.shape[1] == traces.columns["n_agents"][i] + 1                     # (T + 1, pairs, F): one item
+    with torch.no_grad():
+        g, logits = gated.net_.gated(torch.from_numpy(item).permute(1, 0, 2))
+    slots = state.reshape(-1, gated.slot_size)
+    np.testing.assert_allclose(slots[:, -4:], g[:, -1].numpy(), atol=1e-5)
+    np.testing.assert_allclose(slots[:, -5], logits[:, -1].numpy(), atol=1e-5)
+    # the score: the softmax-weighted mixture of the pairs' Gaussians, computed here by hand
+    x = path[-1]
+    cands = _candidates(prob, seed=4) - prob.start + x
+    feats = gated.observe_candidates(prob, x, cands, traces.step_size)
+    log_p, _ = gated.score(state, x, cands, None, feats)
+    w = np.exp(slots[:, -5]) / np.exp(slots[:, -5]).sum()
+    sd = np.exp(slots[:, -2:])
+    z = (feats[:, None, :2] - slots[None, :, -4:-2]) / sd[None]
+    dens = np.exp(-0.5 * (z ** 2).sum(-1)) / (2 * np.pi * sd.prod(-1))[None]
+    np.testing.assert_allclose(log_p, np.log((dens * w).sum(1)), rtol=1e-9)
+    rows, _ = gated.score_rows(np.stack([state, state]), np.stack([x, x]), np.stack([cands, cands]), None,
+                               np.stack([feats, feats]))
+    np.testing.assert_array_equal(rows[0], log_p)
+    with pytest.raises(derrt.InvalidInputError, match="cannot propose"):
+        gated.proposal(state)
+
+
+def test_gated_training_weights_the_pairs_by_the_gate(traces):
+    """The gated loss is the mixture's: a gate pushed all onto one pair gives that pair's own loss."""
+    from derrt.models.multiagent import _gated_nll
+
+    model = AgentsGRUSteering(gate=True, hidden=8, embed=8, epochs=1, seed=0)
+    net = model._new_net()
+    items, _ = model.sequence_groups(traces)
+    with torch.no_grad():
+        net.gate.weight.zero_()
+        net.gate.bias.fill_(0.0)
+        equal = float(_gated_nll(net, items[:3]))
+        pairs = [torch.from_numpy(x).permute(1, 0, 2) for x in items[:3]]
+        ref = []
+        for x in pairs:
+            g, _ = net(x[:, :-1])
+            log_p = derrt.models.gru.gaussian_log_density(g, x[:1, 1:, :2])
+            ref.append(torch.logsumexp(log_p, 0) - np.log(len(x)))
+        steps = sum(len(r) for r in ref)
+        assert equal == pytest.approx(-float(sum(r.sum() for r in ref)) / steps, rel=1e-5)
+
+
+def test_foresight_features_match_a_dense_search_for_the_closest_approach():
+    rng = np.random.default_rng(3)
+    world = derrt.World([(-100, 100), (-100, 100)])
+    agents = np.hstack([rng.uniform(-30, 30, (4, 2)), rng.normal(0, 1.5, (4, 2))])
+    agents[3, 2:] = 0.0                                                     # one standing still
+    p = derrt.Problem(world, [0.0, 0.0], [40.0, 10.0], agents=agents)
+    obs = Agents(reach=4.0, foresight=True, horizon=10.0)
+    pts = rng.uniform(-30, 30, (6, 2))
+    f = obs.observe(p, pts, pts, 6.0)
+    assert f.shape == (6, 5 + 8 * 4) and obs.pairs(f).shape == (6, 5, 14)
+    agent = f[:, 5:].reshape(6, 4, 8)
+    frame = obs._frame
+    taus = np.linspace(0.0, 10.0, 20_001)
+    for i, x in enumerate(pts):
+        for j in range(4):
+            rel, vel = (agents[j, :2] - x) @ frame / 6.0, agents[j, 2:] @ frame / 6.0
+            gaps = np.linalg.norm(rel[None] + taus[:, None] * vel[None], axis=1)
+            best = int(gaps.argmin())
+            assert agent[i, j, 7] == pytest.approx(min(gaps[best], 4.0), abs=1e-6)
+            assert agent[i, j, 6] * 10.0 == pytest.approx(taus[best], abs=1e-3) or gaps.ptp() < 1e-9
+            closing = -(gaps[1] - gaps[0]) / (taus[1] - taus[0])
+            assert agent[i, j, 5] == pytest.approx(closing, abs=1e-3)
+    assert (agent[:, 3, 5:7] == 0).all()                                   # standing: no closing, no approach
+    local = obs.pairs(f)[:, 0, 5:]
+    np.testing.assert_array_equal(local, np.tile([0, 0, 0, 0, 4.0, 0, 0, 4.0, 0], (6, 1)))
+    assert Agents(foresight=True).config() == {"reach": 4.0, "foresight": True, "horizon": 10.0}
+    assert Agents().config() == {"reach": 4.0}
 
 
 def test_per_agent_models_need_the_agents_observer():

@@ -75,7 +75,7 @@ def _checked_plan(path, x: np.ndarray, t: int) -> np.ndarray:
 
 def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int | None = None,
              classic_weight: float | None = None, mode: str | None = None, planner=None,
-             time_limit_per_step: float | None = None) -> Episode:
+             time_limit_per_step: float | None = None, start_time: int = 0, position=None) -> Episode:
     """Run one episode: replan with ``samples_per_step`` samples at every time step.
 
     ``model`` (optional) steers each replanning with DeRRT* (``k`` candidates, the
@@ -89,6 +89,10 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     replanning's loop at that time (``plan(time_limit=...)``), for comparisons at equal
     wall-clock time; the episode is then no longer deterministic. Deterministic for a
     given ``seed`` otherwise.
+    ``start_time`` and ``position`` resume an episode from time step ``start_time`` with
+    the robot at ``position`` (default: the start), so a planner can take over from
+    where another left the robot (:func:`derrt.traces.dagger_traces`); the returned
+    path starts there and ``steps`` counts the steps from there.
     """
     from ..envs.roundabout import Roundabout
 
@@ -102,12 +106,17 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
         raise InvalidInputError("pass either model= or planner=, not both")
     if model is None and (k, classic_weight, mode) != (None, None, None):
         raise InvalidInputError("k, classic_weight and mode configure a model's steer: pass model= too")
+    start_time = _validate.integer("start_time", start_time, minimum=0)
+    if start_time >= scenario.time_limit:
+        raise InvalidInputError(f"start_time must be < the time limit {scenario.time_limit}, got {start_time}")
     steer = None if model is None else ModelSteer(model, k=k, classic_weight=classic_weight, mode=mode)
     step = scenario.step_size if steer is None else None   # None: the model's carried step
     p = scenario.problem
     static = make_checker(p.world, p.robot_radius)
     reach = p.robot_radius + scenario.agent_radius
-    x = p.start.copy()
+    x = p.start.copy() if position is None else _validate.point("position", position, 2)
+    if not static.state_valid(x):
+        raise InvalidInputError(f"position {x.tolist()} is not collision-free among the static obstacles")
     path = [x.copy()]
     spent = steered = looped = 0.0
     samples = 0
@@ -115,7 +124,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     def end(outcome: str, steps: int, positions: list, collided_with: str | None = None) -> Episode:
         return Episode(outcome, np.array(positions), steps, spent, collided_with, samples, steered, looped)
 
-    for t in range(scenario.time_limit):
+    for t in range(start_time, scenario.time_limit):
         agents = scenario.tracks[t]
         t0 = time.perf_counter()
         if planner is not None:
@@ -132,12 +141,12 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
         # nowhere to go in this snapshot (its start or goal is blocked): wait
         x_next = x.copy() if len(plan_path) < 2 else advance_along(plan_path, scenario.robot_speed)
         if not static.motion_valid(x, x_next):
-            return end("collision", t + 1, path + [x_next], "obstacle")
+            return end("collision", t + 1 - start_time, path + [x_next], "obstacle")
         hit = swept_contact(x, x_next, agents, scenario.tracks[t + 1], reach)
         if hit.any():
-            return end("collision", t + 1, path + [x_next], f"agent {int(hit.argmax())}")
+            return end("collision", t + 1 - start_time, path + [x_next], f"agent {int(hit.argmax())}")
         x = x_next
         path.append(x.copy())
         if p.in_goal(x[None])[0]:
-            return end("success", t + 1, path)
-    return end("timeout", scenario.time_limit, path)
+            return end("success", t + 1 - start_time, path)
+    return end("timeout", scenario.time_limit - start_time, path)

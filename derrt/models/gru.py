@@ -81,7 +81,7 @@ class StepNet(nn.Module):
     :class:`PatchEncoder`; any features after them join the CNN's code."""
 
     def __init__(self, n_features: int, hidden: int = 32, layers: int = 2, embed: int = 32,
-                 patch: int | None = None, channels: int = 1) -> None:
+                 patch: int | None = None, channels: int = 1, gate: bool = False) -> None:
         super().__init__()
         self.patch, self.channels = patch, channels
         if patch:
@@ -92,6 +92,8 @@ class StepNet(nn.Module):
             self.embed = nn.Linear(n_features, embed)
         self.gru = nn.GRU(embed, hidden, layers, batch_first=True)
         self.head = nn.Linear(hidden, HEAD)
+        # a mixture's weight logit from each observation's embedding (the per-agent models' learned gate)
+        self.gate = nn.Linear(embed, 1) if gate else None
         self.hidden, self.layers = hidden, layers
 
     def embedding(self, obs: torch.Tensor) -> torch.Tensor:
@@ -110,6 +112,12 @@ class StepNet(nn.Module):
         """obs (B, T, F) -> Gaussians (B, T, HEAD) after each step, final hidden (layers, B, H)."""
         out, h = self.gru(self.embedding(obs), h0)
         return self.gaussian(out), h
+
+    def gated(self, obs: torch.Tensor):
+        """obs (B, T, F) -> Gaussians (B, T, HEAD) and gate logits (B, T) after each step."""
+        e = self.embedding(obs)
+        out, _ = self.gru(e)
+        return self.gaussian(out), self.gate(e)[..., 0]
 
 
 def gaussian_log_density(g: np.ndarray | torch.Tensor, x):
@@ -174,11 +182,14 @@ class GRUSteering:
     def feature_names(self) -> tuple[str, ...]:
         return tuple(self.observer.feature_names)
 
+    #: whether the net also gives a mixture weight's logit per step (the per-agent models' gate)
+    gated = False
+
     def _new_net(self) -> StepNet:
         if isinstance(self.observer, LocalPatch):
             return StepNet(len(self.feature_names), self.hidden, self.layers, self.embed, self.observer.size,
                            self.observer.channels)
-        return StepNet(len(self.feature_names), self.hidden, self.layers, self.embed)
+        return StepNet(len(self.feature_names), self.hidden, self.layers, self.embed, gate=self.gated)
 
     def _net(self) -> StepNet:
         try:
@@ -189,7 +200,7 @@ class GRUSteering:
     # -- the SequenceModel seam ------------------------------------------------------------
     @property
     def state_size(self) -> int:
-        return self.layers * self.hidden + HEAD
+        return self.layers * self.hidden + int(self.gated) + HEAD
 
     def initial_state(self, problem, step_size: float | None = None) -> np.ndarray:
         """The state after observing the start (a zero step to the root), in the planner's
@@ -322,7 +333,7 @@ class GRUSteering:
                 batch = [train[i] for i in idx]
                 if symmetries is not None:
                     batch = [_transform(s, *symmetries[g]) for s, g in zip(batch, rng.integers(0, 8, len(batch)))]
-                loss = _nll(net, *_pad(batch))
+                loss = self._loss(net, batch)
                 opt.zero_grad()
                 loss.backward()
                 nn.utils.clip_grad_norm_(net.parameters(), self.clip)
@@ -330,7 +341,7 @@ class GRUSteering:
                 losses.append(loss.item())
             net.eval()
             with torch.no_grad():
-                v = float(_nll(net, *_pad(val))) if val else float(np.mean(losses))
+                v = float(self._loss(net, val)) if val else float(np.mean(losses))
             history.append((float(np.mean(losses)), v))
             if not np.isfinite(history[-1]).all():
                 raise DerrtError(f"GRU training diverged (non-finite loss in epoch {len(history)}); "
@@ -352,18 +363,27 @@ class GRUSteering:
         self.recipe_ = self.trained_on_ = None   # fitted by hand; train() records its recipe after fit
         return self
 
+    def _loss(self, net: StepNet, batch: list[np.ndarray]) -> torch.Tensor:
+        """The mean negative log-density of a batch of training items (sequences)."""
+        return _nll(net, *_pad(batch))
+
     # -- files -----------------------------------------------------------------------------
+    def _hyper(self) -> dict:
+        return {"hidden": self.hidden, "layers": self.layers, "embed": self.embed, "step_size": self.step_size_}
+
+    @classmethod
+    def _from_hyper(cls, observer: Observer, hyper: dict) -> GRUSteering:
+        return cls(observer, hidden=int(hyper["hidden"]), layers=int(hyper["layers"]), embed=int(hyper["embed"]))
+
     def save(self, path: str | Path) -> None:
         from .files import save_model
 
         arrays = {f"net.{k}": v.detach().numpy() for k, v in self._net().state_dict().items()}
-        save_model(path, self, arrays, {"hidden": self.hidden, "layers": self.layers, "embed": self.embed,
-                                        "step_size": self.step_size_})
+        save_model(path, self, arrays, self._hyper())
 
     @classmethod
     def from_saved(cls, observer: Observer, hyper: dict, arrays: dict) -> GRUSteering:
-        model = cls(observer, hidden=int(hyper["hidden"]), layers=int(hyper["layers"]),
-                    embed=int(hyper["embed"]))
+        model = cls._from_hyper(observer, hyper)
         net = model._new_net()
         expected = net.state_dict()
         got = {k[4:]: v for k, v in arrays.items() if k.startswith("net.")}
@@ -417,6 +437,8 @@ class NumpyStep:
         self.gru = [(w[f"gru.weight_ih_l{i}"].T, w[f"gru.bias_ih_l{i}"], w[f"gru.weight_hh_l{i}"].T,
                      w[f"gru.bias_hh_l{i}"]) for i in range(self.layers)]
         self.head = (w["head.weight"].T, w["head.bias"])
+        self.gate = (w["gate.weight"].T[:, 0], float(w["gate.bias"][0])) if "gate.weight" in w else None
+        self.width = self.layers * self.hidden + (self.gate is not None) + HEAD     # a state's size
         # for chain(): the r and z columns halved (sigmoid(x) = (1 + tanh(x / 2)) / 2) with the
         # recurrent r z biases folded into the input's, and the recurrent n columns halved
         n_h = self.hidden
@@ -512,8 +534,9 @@ class NumpyStep:
         return per_world[resolution]
 
     def chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
-        """Many steps in a row for P independent rows at once: state (P, layers*H + HEAD),
-        steps (L, P, 2), codes (L, P, E) -> the state after each step (L, P, layers*H + HEAD).
+        """Many steps in a row for P independent rows at once: state (P, width), steps
+        (L, P, 2), codes (L, P, E) -> the state after each step (L, P, width); the width is
+        layers*H + HEAD, with a gate layers*H + 1 + HEAD (the gate's logit before the head).
 
         Layer by layer: a layer's input gates for the whole chain are one matrix
         product, and only its recurrent product runs step by step, in few NumPy calls:
@@ -524,7 +547,9 @@ class NumpyStep:
         n_steps, rows = steps.shape[0], steps.shape[1]
         n_h = self.hidden
         x = np.tanh(steps @ self.embed[0][:2] + codes)                         # (L, P, E)
-        out = np.empty((n_steps, rows, self.layers * n_h + HEAD))
+        out = np.empty((n_steps, rows, self.width))
+        if self.gate is not None:
+            out[..., -HEAD - 1] = x @ self.gate[0] + self.gate[1]
         for i, (w_ih, b_ih, w_hh, b_hh) in enumerate(self._fused):
             gi = x @ w_ih + b_ih                                               # (L, P, 3H), r z biases folded
             h = state[:, i * n_h:(i + 1) * n_h]
@@ -547,9 +572,11 @@ class NumpyStep:
             obs = np.concatenate([obs[:2], self.patch_code(obs[2:n]), obs[n:]])
         x = np.tanh(obs @ self.embed[0] + self.embed[1])
         lead = state.shape[:-1]
-        hs = state[..., :-HEAD].reshape(*lead, self.layers, self.hidden)
-        out = np.empty((*lead, self.layers * self.hidden + HEAD))
         n_h = self.hidden
+        hs = state[..., :self.layers * n_h].reshape(*lead, self.layers, n_h)
+        out = np.empty((*lead, self.width))
+        if self.gate is not None:
+            out[..., -HEAD - 1] = x @ self.gate[0] + self.gate[1]
         for i, (w_ih, b_ih, w_hh, b_hh) in enumerate(self.gru):
             gi, gh = x @ w_ih + b_ih, hs[..., i, :] @ w_hh + b_hh
             r = 1.0 / (1.0 + np.exp(-(gi[..., :n_h] + gh[..., :n_h])))

@@ -11,6 +11,14 @@ mixture of the pairs' likelihoods::
     p(c) = 1 / (n + 1) * (p_local(c) + sum_j p_j(c))
 
 and :class:`derrt.steering.ModelSteer` mixes that with the classic RRT* direction.
+With ``gate=True`` the GRU learns the weights instead -- which agents matter now::
+
+    p(c) = sum_j w_j p_j(c),    w = softmax_j(g_j)
+
+where pair j's logit g_j comes from the embedding of its last observation (the
+node's step and point, with the agent's features), one linear layer shared by the
+pairs; the pairs are then trained together, by the likelihood of the mixture, so a
+pair's Gaussian need only explain the steps its gate claims.
 So the model is invariant to the order of the agents and runs with any number of
 them -- 6 and 8 agents after training with at most 4 -- and training turns one
 demonstration among n agents into n + 1 pair sequences, as the paper does.
@@ -30,6 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _validate
 from ..exceptions import InvalidInputError, InvalidTypeError
 from ..observers import Agents
 from .gru import HEAD, GRUSteering, gaussian_log_density
@@ -49,6 +58,17 @@ def _mixture(log_p: np.ndarray) -> np.ndarray:
     return (m + np.log(np.exp(log_p - m).mean(axis=-1, keepdims=True)))[..., 0]
 
 
+def _log_weights(logits: np.ndarray) -> np.ndarray:
+    """(..., pairs) gate logits -> the log of their softmax over the pairs."""
+    z = logits - logits.max(axis=-1, keepdims=True)
+    return z - np.log(np.exp(z).sum(axis=-1, keepdims=True))
+
+
+def _gated_mixture(log_p: np.ndarray, logits: np.ndarray) -> np.ndarray:
+    """(..., pairs) log-likelihoods and gate logits -> (...) log of the gated mixture."""
+    return _mixture(log_p + _log_weights(logits)) + np.log(log_p.shape[-1])
+
+
 class AgentsGRUSteering(GRUSteering):
     """A GRU per robot-agent pair (shared weights), mixed over the pairs.
 
@@ -59,9 +79,10 @@ class AgentsGRUSteering(GRUSteering):
 
     kind = "agents_gru"
 
-    def __init__(self, observer: Agents | None = None, **settings) -> None:
+    def __init__(self, observer: Agents | None = None, *, gate: bool = False, **settings) -> None:
         settings.setdefault("augment", False)
         super().__init__(_agents_observer(observer), **settings)
+        self.gated = _validate.flag("gate", gate)
 
     @property
     def feature_names(self) -> tuple[str, ...]:
@@ -81,13 +102,19 @@ class AgentsGRUSteering(GRUSteering):
 
     def score(self, state, x_from, candidates, mu, features):
         """The mixture over pairs of each pair's Gaussian density of the candidates' steps."""
-        heads = state.reshape(-1, self.slot_size)[:, -HEAD:]                       # (pairs, 4)
-        return _mixture(gaussian_log_density(heads[None], features[:, None, :2])), None
+        slots = state.reshape(-1, self.slot_size)
+        log_p = gaussian_log_density(slots[None, :, -HEAD:], features[:, None, :2])      # (k, pairs)
+        if self.gated:
+            return _gated_mixture(log_p, slots[None, :, -HEAD - 1]), None
+        return _mixture(log_p), None
 
     def score_rows(self, states, x_from, candidates, mu, features):
         """:meth:`score` for B expansions: states (B, pairs * slot), features (B, k, 2) -> (B, k)."""
-        heads = states.reshape(len(states), -1, self.slot_size)[..., -HEAD:]           # (B, pairs, 4)
-        return _mixture(gaussian_log_density(heads[:, None], features[..., None, :2])), None
+        slots = states.reshape(len(states), -1, self.slot_size)                             # (B, pairs, slot)
+        log_p = gaussian_log_density(slots[:, None, :, -HEAD:], features[..., None, :2])     # (B, k, pairs)
+        if self.gated:
+            return _gated_mixture(log_p, slots[:, None, :, -HEAD - 1]), None
+        return _mixture(log_p), None
 
     def advance_rows(self, states: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
         p = len(states)
@@ -99,7 +126,7 @@ class AgentsGRUSteering(GRUSteering):
     def point_codes(self, problem, points: np.ndarray, step_size: float) -> np.ndarray:
         """Every pair's embedding input from the end point (m, pairs * E)."""
         self._net()
-        pairs = self.observer.pairs(self.observer.observe(problem, points, points, step_size))  # (m, P, 11)
+        pairs = self.observer.pairs(self.observer.observe(problem, points, points, step_size))  # (m, P, 6 + A)
         return self._step.point_codes(pairs[..., 2:]).reshape(len(points), -1)
 
     def advance_chain(self, state: np.ndarray, steps: np.ndarray, codes: np.ndarray) -> np.ndarray:
@@ -111,33 +138,54 @@ class AgentsGRUSteering(GRUSteering):
 
     def proposal(self, state) -> tuple[np.ndarray, np.ndarray]:
         """Every pair's Gaussian over the next step: means and log standard deviations (pairs, 2)."""
+        if self.gated:
+            raise InvalidInputError("a gated per-agent GRU weights its pairs unequally and cannot propose "
+                                    "(mode='proposal' draws equally weighted components); use mode='candidates'")
         heads = state.reshape(-1, self.slot_size)[:, -HEAD:]
         return heads[:, :2], heads[:, 2:]
 
     def advance(self, state, x_from, x_to, features):
         self._net()
-        pairs = self.observer.pairs(features[None])[0]                            # (pairs, 11)
+        pairs = self.observer.pairs(features[None])[0]                            # (pairs, 6 + A)
         return self._step(state.reshape(len(pairs), self.slot_size), pairs).ravel()
 
     def sequence_groups(self, traces) -> tuple[list[np.ndarray], np.ndarray]:
         """The pair sequences, grouped by episode: the validation split holds out whole
-        episodes, so no sibling pair or overlapping cut of a held-out trace is trained on."""
+        episodes, so no sibling pair or overlapping cut of a held-out trace is trained on.
+        A gated model trains its pairs together: one item per trace, (T + 1, pairs, F)."""
         seqs, groups = [], []
         for i, path in enumerate(traces.paths):
             if len(path) < 2:
                 continue
             pairs = self._pair_sequences(traces, i)
+            if self.gated:
+                pairs = [np.stack(pairs, axis=1)]
             seqs.extend(pairs)
             groups.extend([traces.seeds[i]] * len(pairs))
         if not seqs:
             raise InvalidInputError("the traces hold no path with at least one step")
         return seqs, np.asarray(groups)
 
+    def _loss(self, net, batch: list[np.ndarray]):
+        """Ungated: each pair's own likelihood of the steps. Gated: the gated mixture's, over
+        each trace's pairs (padded pairs get no weight)."""
+        if not self.gated:
+            return super()._loss(net, batch)
+        return _gated_nll(net, batch)
+
+    def _hyper(self) -> dict:
+        return {**super()._hyper(), "gate": self.gated}
+
+    @classmethod
+    def _from_hyper(cls, observer, hyper: dict):
+        return cls(observer, hidden=int(hyper["hidden"]), layers=int(hyper["layers"]), embed=int(hyper["embed"]),
+                   gate=bool(hyper.get("gate", False)))
+
     def _pair_sequences(self, traces, i: int) -> list[np.ndarray]:
         path = traces.paths[i]
         prev = np.vstack([path[:1], path[:-1]])
         obs = self.observer.observe(traces.problem(i), prev, path, traces.step_size)
-        pairs = self.observer.pairs(obs).astype(np.float32)                        # (T + 1, pairs, 11)
+        pairs = self.observer.pairs(obs).astype(np.float32)                        # (T + 1, pairs, 6 + A)
         return [pairs[:, j] for j in range(pairs.shape[1])]
 
     def state_of_pair(self, state: np.ndarray, j: int) -> np.ndarray:
@@ -145,8 +193,32 @@ class AgentsGRUSteering(GRUSteering):
         return state.reshape(-1, self.slot_size)[j]
 
     def sequences(self, traces) -> list[np.ndarray]:
-        """Per trace, one sequence of pair observations (T + 1, 11) per pair."""
+        """Per trace, one sequence of pair observations (T + 1, 6 + A) per pair."""
         return self.sequence_groups(traces)[0]
+
+
+def _gated_nll(net, batch: list[np.ndarray]):
+    """Mean negative log-density of each next step under the gated mixture of the pairs."""
+    import torch
+
+    t = max(len(x) for x in batch)
+    pairs = max(x.shape[1] for x in batch)
+    obs = np.zeros((len(batch), pairs, t, batch[0].shape[2]), dtype=np.float32)
+    steps = np.zeros((len(batch), t), dtype=np.float32)
+    present = np.zeros((len(batch), pairs), dtype=bool)
+    for i, x in enumerate(batch):
+        obs[i, :x.shape[1], :len(x)] = x.transpose(1, 0, 2)
+        steps[i, :len(x)] = 1.0
+        present[i, :x.shape[1]] = True
+    obs_t = torch.from_numpy(obs)
+    b, p, _, f = obs_t.shape
+    g, logits = net.gated(obs_t[:, :, :-1].reshape(b * p, t - 1, f))
+    g, logits = g.reshape(b, p, t - 1, -1), logits.reshape(b, p, t - 1)
+    logits = logits.masked_fill(~torch.from_numpy(present)[:, :, None], -1e9)
+    log_p = gaussian_log_density(g, obs_t[:, :1, 1:, :2])                         # (B, pairs, T - 1)
+    mixed = torch.logsumexp(torch.log_softmax(logits, dim=1) + log_p, dim=1)       # (B, T - 1)
+    m = torch.from_numpy(steps[:, 1:])
+    return -(mixed * m).sum() / m.sum()
 
 
 class AgentsHMMSteering(HMMSteering):
