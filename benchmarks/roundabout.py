@@ -8,7 +8,13 @@ bounded step along the plan (``derrt.simulate``):
   per-agent models ``roundabout_hmm`` / ``roundabout_gru``, which watch the agents'
   positions and velocities (:mod:`derrt.models.multiagent`);
 - **RRT*-joint** (5,000 samples): RRT* in the joint space of the robot and all agents
-  (:mod:`derrt.agents.joint`).
+  (:mod:`derrt.agents.joint`);
+- only when named in ``--planners``, not being the paper's: **RRT* + forecast**,
+  **DeRRT*/HMM + forecast** and **DeRRT*/GRU + forecast** (100 samples), the same
+  planners replanning among the discs the agents sweep over their next 6 moves as
+  their last displacement predicts them along their orbits about the centre
+  (``simulate(forecast=derrt.agents.Forecast(6, "orbit"))``) instead of among their
+  current discs: no more learning, no privileged knowledge.
 
 Protocol: test instances ``roundabout(n, "test", i)`` for n in 2, 4, 6, 8 and i in
 0..runs-1, episode seed i; the same instances and agent tracks for every planner.
@@ -22,6 +28,8 @@ weight) were chosen on the val split with 2 and 4 agents (``--sweep``), never on
     python benchmarks/roundabout.py --ablation      # the GRU blind to the agents; the training teacher
     python benchmarks/roundabout.py --paired        # DeRRT* against RRT* per episode (reads the CSV)
     python benchmarks/roundabout.py --equal-time    # time split; RRT* given DeRRT*'s planning time
+    python benchmarks/roundabout.py --dagger roundabout_gru [--foresight] [--gate]   # DAgger rounds on val
+    python benchmarks/roundabout.py --val-models a.npz,b.npz --runs 60 --first 30  # models side by side, val
 
 Equal wall-clock time: RRT* replans, with no sample limit, until DeRRT*'s mean loop time
 per replanning step at that agent count (measured in the same run) has passed
@@ -33,6 +41,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -46,8 +55,13 @@ from derrt.envs import roundabout
 RESULTS = Path(__file__).resolve().parent / "results"
 AGENTS = (2, 4, 6, 8)
 PLANNERS = ("RRT*", "DeRRT*/HMM", "DeRRT*/GRU", "RRT*-joint")
+#: the planners replanning among the agents' forecast capsules (``simulate(forecast=FORECAST)``)
+#: instead of their current discs; not the paper's, so only when named in ``--planners``
+FORECAST = " + forecast"
+FORECASTS = ("RRT*" + FORECAST, "DeRRT*/HMM" + FORECAST, "DeRRT*/GRU" + FORECAST)
+ALL_PLANNERS = PLANNERS + FORECASTS
 MODELS = {"DeRRT*/HMM": "roundabout_hmm", "DeRRT*/GRU": "roundabout_gru"}
-SAMPLES = {"RRT*": 100, "DeRRT*/HMM": 100, "DeRRT*/GRU": 100, "RRT*-joint": 5000}
+SAMPLES = {"RRT*": 100, "DeRRT*/HMM": 100, "DeRRT*/GRU": 100, "RRT*-joint": 5000, **{f: 100 for f in FORECASTS}}
 PAPER = {"RRT*": (0.82, 0.68, 0.22, 0.26), "DeRRT*/HMM": (1.00, 0.54, 0.30, 0.46),
          "DeRRT*/GRU": (1.00, 0.90, 0.33, 0.18), "RRT*-joint": (0.98, 0.46, 0.40, 0.00)}
 PAPER_GRU_LENGTH = (96.75, 110.88, 111.31, 108.37)
@@ -58,21 +72,26 @@ def episode(planner: str, n: int, split: str, i: int, settings: tuple[int, float
             samples: int | None = None, seconds: float | None = None):
     """One episode of ``planner``: the shipped models with their carried settings, unless
     ``settings`` (k, classic weight) overrides them (the val sweeps); ``samples`` per step."""
+    from derrt.agents import Forecast
+
     sc = roundabout(n, split, i)
     samples = samples or SAMPLES[planner]
+    forecast = Forecast(6, "orbit") if planner.endswith(FORECAST) else None
+    planner = planner.removesuffix(FORECAST)
     if planner == "RRT*":
-        return sc, derrt.simulate(sc, samples_per_step=samples, seed=i, time_limit_per_step=seconds)
+        return sc, derrt.simulate(sc, samples_per_step=samples, seed=i, time_limit_per_step=seconds,
+                                  forecast=forecast)
     if planner == "RRT*-joint":
         from derrt.agents import joint_planner
 
         return sc, derrt.simulate(sc, samples_per_step=samples, seed=i, planner=joint_planner)
     k, weight = settings or (None, None)
     return sc, derrt.simulate(sc, shipped(MODELS[planner]), samples_per_step=samples, seed=i, k=k,
-                              classic_weight=weight)
+                              classic_weight=weight, forecast=forecast)
 
 
 def carried(planner: str) -> str:
-    s = shipped(MODELS[planner]).steering_
+    s = shipped(MODELS[planner.removesuffix(FORECAST)]).steering_
     return f"k = {s.k}, classic weight {s.classic_weight}"
 
 
@@ -136,12 +155,17 @@ def length_figure(out: Path, rows: list[dict], planners: list[str]) -> None:
     fig.savefig(out, dpi=100)
 
 
-def equal_time(runs: int, n_jobs: int) -> int:
+def equal_time(runs: int, n_jobs: int, forecast: bool = False) -> int:
     """Per agent count: the time split of each DeRRT* against RRT* at 100 samples per step,
     and RRT* whose every replanning runs for DeRRT*'s mean planning-loop time per step at
-    that agent count (``simulate(time_limit_per_step=...)``), measured in this run."""
+    that agent count (``simulate(time_limit_per_step=...)``), measured in this run. With
+    ``forecast``, also DeRRT*/GRU and RRT* among the forecast capsules, the RRT* at the
+    time of the DeRRT* beside it."""
     t0 = time.perf_counter()
-    jobs = [(p, n, "test", i) for p in ("RRT*", *MODELS) for n in AGENTS for i in range(runs)]
+    learned = [*MODELS] + (["DeRRT*/GRU" + FORECAST] if forecast else [])
+    bases = ["RRT*"] + (["RRT*" + FORECAST] if forecast else [])
+    base_of = {p: "RRT*" + (FORECAST if p.endswith(FORECAST) else "") for p in learned}
+    jobs = [(p, n, "test", i) for p in bases + learned for n in AGENTS for i in range(runs)]
     rows = parallel(run_one, jobs, n_jobs, "episodes")
 
     def of(p, n=None):
@@ -151,31 +175,32 @@ def equal_time(runs: int, n_jobs: int) -> int:
         return sum(r[field] for r in rs) / sum(r["steps"] for r in rs)
 
     lines = [f"## Roundabout: time split and equal wall-clock time ({runs} test episodes per agent count)\n",
-             "Command: `python benchmarks/roundabout.py --equal-time`. DeRRT*: "
-             + ", ".join(f"{p} {carried(p)}" for p in MODELS) + ". One run of the script. The equal-time RRT* "
-             "replans at every step until DeRRT*'s mean loop time per step at that agent count has passed; "
-             "the last two columns are measured.\n",
+             f"Command: `python benchmarks/roundabout.py --equal-time{' --forecast' if forecast else ''}`. "
+             "DeRRT*: " + ", ".join(f"{p} {carried(p)}" for p in learned) + ". One run of the script. The "
+             "equal-time RRT* replans at every step until the DeRRT*'s mean loop time per step at that agent "
+             "count has passed (among the forecast capsules for a DeRRT* among them); the last two columns "
+             "are measured.\n",
              "| planner | µs / iteration | × RRT* | steer µs / iteration | steer / RRT*'s iteration |",
              "|---|---:|---:|---:|---:|"]
     def per_iteration(rs, field):
         return 1e6 * sum(r[field] for r in rs) / sum(r["samples"] for r in rs)
 
     rrt_it = per_iteration(of("RRT*"), "loop_time_s")
-    for p in ("RRT*", *MODELS):
+    for p in bases + learned:
         it, st = per_iteration(of(p), "loop_time_s"), per_iteration(of(p), "steer_time_s")
         lines.append(f"| {p} | {it:.0f} | {it / rrt_it:.2f} | {st:.0f} | {st / rrt_it:.2f} |")
-    for p in MODELS:
+    for p in learned:
         # (at least 1 ms: an episode may end before any planning loop runs)
         budget = {n: max(per_step(of(p, n), "loop_time_s"), 1e-3) for n in AGENTS}
-        timed = parallel(run_one, [("RRT*", n, "test", i, None, 1_000_000, budget[n]) for n in AGENTS
+        timed = parallel(run_one, [(base_of[p], n, "test", i, None, 1_000_000, budget[n]) for n in AGENTS
                                    for i in range(runs)], n_jobs, "RRT* at equal time")
         for r in timed:
-            r["planner"] = f"RRT* @ {p}'s time"
+            r["planner"] = f"{base_of[p]} @ {p}'s time"
         rows += timed
     lines += ["\n| agents | planner | success | 95% CI | path length (n) | samples per step | "
               "loop ms per step | planning ms per step |", "|---:|---|---:|---:|---:|---:|---:|---:|"]
     for n in AGENTS:
-        for p in ("RRT*", *MODELS, *(f"RRT* @ {m}'s time" for m in MODELS)):
+        for p in (*bases, *learned, *(f"{base_of[m]} @ {m}'s time" for m in learned)):
             rs = of(p, n)
             ok = sum(r["outcome"] == "success" for r in rs)
             lo, hi = wilson(ok, len(rs))
@@ -185,7 +210,7 @@ def equal_time(runs: int, n_jobs: int) -> int:
                          f"{1e3 * per_step(rs, 'planning_time_s'):.1f} |")
     lines.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(lines) + "\n"
-    write_report((RESULTS / "roundabout_equal_time.md"), text)
+    write_report((RESULTS / f"roundabout_equal_time{'_forecast' if forecast else ''}.md"), text)
     print(text)
     return 0
 
@@ -278,9 +303,11 @@ def val_episode(model_file: str, n: int, i: int, k: int, weight: float) -> bool:
                           classic_weight=weight).success
 
 
-def val_row(label: str, model_file: str, runs: int, jobs: int, k: int, weight: float) -> tuple[str, list]:
-    """A report row: success on ``runs`` val episodes per agent count, and their mean."""
-    calls = [(model_file, n, i, k, weight) for n in AGENTS for i in range(runs)]
+def val_row(label: str, model_file: str, runs: int, jobs: int, k: int, weight: float,
+            first: int = 0) -> tuple[str, list]:
+    """A report row: success on ``runs`` val episodes per agent count (from val seed
+    ``VAL_SEEDS + first``), and their mean."""
+    calls = [(model_file, n, first + i, k, weight) for n in AGENTS for i in range(runs)]
     ok = np.array(parallel(val_episode, calls, jobs, label), dtype=float).reshape(len(AGENTS), runs)
     cells = " | ".join(f"{v:.2f}" for v in ok.mean(axis=1))
     return f"| {label} | {cells} | {ok.mean():.3f} |", ok.mean(axis=1).tolist()
@@ -290,7 +317,7 @@ def dagger_rounds(model_name: str, rounds: int, episodes: int, runs: int, jobs: 
                   gate: bool, out: Path) -> int:
     """DAgger for a per-agent model from the shipped teacher traces; each round on val."""
     from derrt.dagger import dagger
-    from derrt.models.training import RECIPES
+    from derrt.models.training import RECIPES, recipe_steering
     from derrt.observers import Agents
     from derrt.traces import TraceSet
 
@@ -325,6 +352,7 @@ def dagger_rounds(model_name: str, rounds: int, episodes: int, runs: int, jobs: 
 
     def on_round(r, model, traces):
         path = out / f"{tag}_round{r}.npz"
+        model.steering_ = recipe_steering(model_name, model)          # what --val-models reads
         model.save(path)
         row, _ = val_row(f"round {r}", str(path), runs, jobs, k, weight)
         rollouts = traces.meta.get("student_successes_last", "—")
@@ -338,6 +366,28 @@ def dagger_rounds(model_name: str, rounds: int, episodes: int, runs: int, jobs: 
     md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
     text = "\n".join(md) + "\n"
     write_report(RESULTS / f"roundabout_dagger_{tag}.md", text)
+    print(text)
+    return 0
+
+
+def val_models(files: list[str], runs: int, first: int, jobs: int) -> int:
+    """Model files side by side on the same val episodes, each at its carried settings."""
+    t0 = time.perf_counter()
+    md = [f"## Roundabout models on val ({runs} episodes per agent count, val seeds {VAL_SEEDS + first}-"
+          f"{VAL_SEEDS + first + runs - 1})\n",
+          f"Command: `python benchmarks/roundabout.py --val-models {','.join(files)} --runs {runs} "
+          f"--first {first}`. "
+          "Each model at its carried k and classic weight; the same episodes for every model.\n",
+          "| model | k | classic weight | " + " | ".join(f"{n} agents" for n in AGENTS) + " | mean |",
+          "|---|---:|---:|" + "---:|" * len(AGENTS) + "---:|"]
+    for f in files:
+        s = shipped(f).steering_
+        row, _ = val_row(f, f, runs, jobs, s.k, s.classic_weight, first)
+        md.append(row.replace(f"| {f} |", f"| {Path(f).stem} | {s.k} | {s.classic_weight} |", 1))
+        print(md[-1], flush=True)
+    md.append(f"\n(wall time {time.perf_counter() - t0:.0f} s)")
+    text = "\n".join(md) + "\n"
+    write_report(RESULTS / "roundabout_val_models.md", text)
     print(text)
     return 0
 
@@ -388,9 +438,14 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=200, help="student episodes per DAgger round (default 200)")
     ap.add_argument("--foresight", action="store_true", help="with --dagger: the Agents observer's foresight "
                     "features")
+    ap.add_argument("--forecast", action="store_true", help="with --equal-time: also DeRRT*/GRU and RRT* "
+                    "replanning among the agents' forecast capsules")
     ap.add_argument("--gate", action="store_true", help="with --dagger: the GRU's learned gate over the pairs")
     ap.add_argument("--out", type=Path, default=Path("dagger_models"),
                     help="with --dagger: where each round's model and traces go (default ./dagger_models)")
+    ap.add_argument("--val-models", default=None,
+                    help="comma-separated model files (or shipped names) compared on the same val episodes")
+    ap.add_argument("--first", type=int, default=0, help="with --val-models: the first val episode (default 0)")
     ap.add_argument("--jobs", type=int, default=-1)
     add_run_options(ap)
     args = ap.parse_args()
@@ -401,28 +456,30 @@ def main() -> int:
         return sweep(args.sweep, 24, args.jobs)
     if args.ablation:
         return ablation(40, args.jobs)
+    if args.val_models:
+        return val_models(args.val_models.split(","), args.runs or 30, args.first, args.jobs)
     if args.dagger:
         return dagger_rounds(args.dagger, args.rounds, args.episodes, args.runs or 30, args.jobs, args.foresight,
                              args.gate, args.out)
     if args.paired:
         return paired()
     if args.equal_time:
-        return equal_time(args.runs or 30, args.jobs)
+        return equal_time(args.runs or 30, args.jobs, args.forecast)
     t0 = time.perf_counter()
     planners = [p for p in args.planners.split(",") if p]
-    unknown = sorted(set(planners) - set(PLANNERS))
+    unknown = sorted(set(planners) - set(ALL_PLANNERS))
     if unknown:
-        ap.error(f"unknown planners {unknown}; choose from {list(PLANNERS)}")
+        ap.error(f"unknown planners {unknown}; choose from {list(ALL_PLANNERS)}")
     runs = 8 if args.quick else (args.runs or 100)
     joint_runs = 1 if args.quick else min(args.joint_runs, runs)
     todo = [(p, n, i) for p in planners for n in AGENTS for i in range(joint_runs if p == "RRT*-joint" else runs)]
     # the slow joint episodes first, so the workers finish together
     todo.sort(key=lambda job: job[0] != "RRT*-joint")
     rows = parallel(run_one, [(p, n, "test", i) for p, n, i in todo], args.jobs, "Table II episodes")
-    rows.sort(key=lambda r: (PLANNERS.index(r["planner"]), r["agents"], r["instance"]))
+    rows.sort(key=lambda r: (ALL_PLANNERS.index(r["planner"]), r["agents"], r["instance"]))
     # a subset of the planners writes its own files, so Table II's full files are kept
     suffix = ("_quick" if args.quick else "") + ("" if set(planners) == set(PLANNERS) else
-                                                 "_" + "_".join(p.replace("*", "").replace("/", "-").lower()
+                                                 "_" + "_".join(re.sub(r"[^a-z0-9]+", "-", p.lower()).strip("-")
                                                                 for p in planners))
     save_rows(RESULTS / f"roundabout{suffix}.csv", rows, args.ompl_log, time.perf_counter() - t0)
     cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "") \
@@ -449,7 +506,8 @@ def main() -> int:
             crashes = sum(r["outcome"] == "collision" for r in rs)
             timeouts = sum(r["outcome"] == "timeout" for r in rs)
             t = np.mean([r["planning_time_s"] for r in rs])
-            md.append(f"| {p} | {n} | {ok / len(rs):.2f} | {lo:.2f}–{hi:.2f} | {PAPER[p][j]:.2f} | {length} | "
+            paper = f"{PAPER[p][j]:.2f}" if p in PAPER else "—"
+            md.append(f"| {p} | {n} | {ok / len(rs):.2f} | {lo:.2f}–{hi:.2f} | {paper} | {length} | "
                       f"{crashes} | {timeouts} | {t:.2f} |")
     lengths = RESULTS / f"roundabout_length{suffix}.png"
     length_figure(lengths, rows, planners)

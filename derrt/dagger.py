@@ -19,8 +19,8 @@ retrain on everything gathered so far; repeat.
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 

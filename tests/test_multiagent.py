@@ -195,8 +195,9 @@ def test_the_gated_gru_keeps_the_trained_nets_gate_and_gaussians_on_every_pair(g
     state = gated.initial_state(prob, traces.step_size)
     for a, b in zip(path[:-1], path[1:]):
         state = gated.advance(state, a, b, gated.observer.observe(prob, a, b[None], traces.step_size)[0])
-    (item,), _ = gated.sequence_groups(TraceSet(traces.env, traces.split, [path], [traces.seeds[i]],
-                                                traces.step_size, columns={k: [v[i]] for k, v in traces.columns.items()}))
+    one = TraceSet(traces.env, traces.split, [path], [traces.seeds[i]], traces.step_size,
+                   columns={k: [v[i]] for k, v in traces.columns.items()})
+    (item,), _ = gated.sequence_groups(one)
     assert item.shape[1] == traces.columns["n_agents"][i] + 1                     # (T + 1, pairs, F): one item
     with torch.no_grad():
         g, logits = gated.net_.gated(torch.from_numpy(item).permute(1, 0, 2))
@@ -383,6 +384,56 @@ def test_the_foresight_teacher_keeps_out_of_where_the_agents_are_about_to_be():
             assert min(t.distance(q) for t in tracks) >= clear
     with pytest.raises(derrt.InvalidInputError, match="horizon must be >= 1"):
         ForesightPlanner(0)
+
+
+def test_forecasts_repeat_the_last_displacement_on_a_line_or_along_the_orbit():
+    import dataclasses
+
+    from derrt.agents import Forecast
+
+    sc = roundabout(3, "test", 6)
+    seen = sc.observed_agents(9)
+    straight = Forecast(5, "straight").ahead(sc, 9)
+    assert straight.shape == (6, 3, 2)
+    np.testing.assert_allclose(straight, seen[None, :, :2] + np.arange(6)[:, None, None] * seen[None, :, 2:])
+    # agents on exact circles at constant angular speeds: the orbit forecast is their future
+    angle0, omega, radius = np.array([0.3, 2.0, 4.0]), np.array([0.05, 0.08, 0.11]), np.array([15.0, 20.0, 25.0])
+    t = np.arange(sc.time_limit + 1)[:, None]
+    ang = angle0 + omega * t
+    tracks = sc.centre + radius[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    circles = dataclasses.replace(sc, tracks=tracks)
+    np.testing.assert_allclose(Forecast(6, "orbit").ahead(circles, 9), tracks[9:16], atol=1e-9)
+    with pytest.raises(derrt.InvalidInputError, match="motion must be one of"):
+        Forecast(6, "spiral")
+
+
+@pytest.mark.parametrize("which", [None, "gru"])
+def test_replanning_with_a_forecast_keeps_out_of_the_forecast_capsules(which, request):
+    from shapely.geometry import LineString, Point
+
+    from derrt.agents import Forecast
+
+    sc = roundabout(4, "test", 0, time_limit=1)
+    forecast = Forecast(6, "straight")
+    capsules = [LineString(forecast.ahead(sc, 0)[:, a]) for a in range(4)]
+    # start and goal clear of the capsules: the plan is among them, not the snapshot's fallback
+    assert min(c.distance(Point(*q)) for c in capsules for q in (sc.problem.start, sc.problem.goal)) > 6
+    model = None if which is None else request.getfixturevalue(which)
+    problem = forecast.problem(sc, 0, sc.problem.start)
+    assert np.array_equal(problem.agents, sc.observed_agents(0))         # the model sees the agents as now
+    result = derrt.plan(problem, model=model, max_samples=300, step_size=6.0, seed=0)
+    # the checkers allow a contact tolerance and the capsules are polygons (0.05 inside the disc)
+    clear = sc.agent_radius + sc.problem.robot_radius - 0.1
+    for a, b in zip(result.path[:-1], result.path[1:]):
+        for s in np.linspace(0.0, 1.0, 25):
+            assert min(c.distance(Point(*(a + s * (b - a)))) for c in capsules) >= clear
+    episode = derrt.simulate(sc, model, seed=0, forecast=forecast)
+    if model is None:   # simulate's first move follows that plan (its seed stream: episode seed 0, t = 0)
+        np.testing.assert_allclose(episode.path[1], derrt.agents.advance_along(result.path, sc.robot_speed))
+    with pytest.raises(derrt.InvalidTypeError, match="derrt.agents.Forecast"):
+        derrt.simulate(sc, forecast="orbit")
+    with pytest.raises(derrt.InvalidInputError, match="one of them"):
+        derrt.simulate(sc, forecast=forecast, planner=lambda *a: np.empty((0, 2)))
 
 
 def test_simulate_rejects_a_model_that_is_not_a_sequence_model():

@@ -6,7 +6,8 @@ RRT*-joint baseline and the teacher that demonstrates for the per-agent models.
 - :func:`joint_planner`, :class:`JointChecker`, :func:`joint_problem` -- RRT* in the
   joint space of the robot and every agent (:mod:`derrt.agents.joint`);
 - :class:`ForesightPlanner` -- RRT* among the agents' next moves, for demonstrations
-  only (:mod:`derrt.agents.teacher`).
+  only; :class:`Forecast` -- their next moves as their last motion predicts them,
+  for ``simulate(forecast=...)`` (:mod:`derrt.agents.teacher`).
 
 The closest approach of two moving discs (``swept_contact``, ``gap_closes``) is
 collision geometry and lives in :mod:`derrt.collision`.
@@ -14,7 +15,7 @@ collision geometry and lives in :mod:`derrt.collision`.
 
 from .joint import JointChecker, JointProblem, joint_planner, joint_problem
 from .simulate import Episode, advance_along, simulate
-from .teacher import ForesightPlanner
+from .teacher import Forecast, ForesightPlanner
 
-__all__ = ["Episode", "ForesightPlanner", "JointChecker", "JointProblem", "advance_along", "joint_planner",
-           "joint_problem", "simulate"]
+__all__ = ["Episode", "Forecast", "ForesightPlanner", "JointChecker", "JointProblem", "advance_along",
+           "joint_planner", "joint_problem", "simulate"]

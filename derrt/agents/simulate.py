@@ -75,7 +75,8 @@ def _checked_plan(path, x: np.ndarray, t: int) -> np.ndarray:
 
 def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0, k: int | None = None,
              classic_weight: float | None = None, mode: str | None = None, planner=None,
-             time_limit_per_step: float | None = None, start_time: int = 0, position=None) -> Episode:
+             time_limit_per_step: float | None = None, start_time: int = 0, position=None,
+             forecast=None) -> Episode:
     """Run one episode: replan with ``samples_per_step`` samples at every time step.
 
     ``model`` (optional) steers each replanning with DeRRT* (``k`` candidates, the
@@ -89,7 +90,10 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     replanning's loop at that time (``plan(time_limit=...)``), for comparisons at equal
     wall-clock time; the episode is then no longer deterministic. Deterministic for a
     given ``seed`` otherwise.
-    ``start_time`` and ``position`` resume an episode from time step ``start_time`` with
+    ``forecast`` (a :class:`derrt.agents.Forecast`) makes every replanning, RRT*'s or
+    DeRRT*'s, plan among the discs the agents sweep over their forecast next moves
+    instead of their current discs; where those cover the robot or its goal, the
+    plain snapshot. ``start_time`` and ``position`` resume an episode from time step ``start_time`` with
     the robot at ``position`` (default: the start), so a planner can take over from
     where another left the robot (:func:`derrt.traces.dagger_traces`); the returned
     path starts there and ``steps`` counts the steps from there.
@@ -104,6 +108,13 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     _validate.real("time_limit_per_step", time_limit_per_step, minimum=0.0, strict=True, allow_none=True)
     if planner is not None and model is not None:
         raise InvalidInputError("pass either model= or planner=, not both")
+    if forecast is not None:
+        from .teacher import Forecast
+
+        if not isinstance(forecast, Forecast):
+            raise InvalidTypeError(f"forecast must be a derrt.agents.Forecast, got {type(forecast).__name__}")
+        if planner is not None:
+            raise InvalidInputError("forecast= shapes the planning step that planner= replaces: pass one of them")
     if model is None and (k, classic_weight, mode) != (None, None, None):
         raise InvalidInputError("k, classic_weight and mode configure a model's steer: pass model= too")
     start_time = _validate.integer("start_time", start_time, minimum=0)
@@ -130,8 +141,12 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
         if planner is not None:
             plan_path = _checked_plan(planner(scenario, t, x, samples_per_step, seed * 100_003 + t), x, t)
         else:
-            result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
+            problem = scenario.snapshot(t, x) if forecast is None else forecast.problem(scenario, t, x)
+            result = plan(problem, steer=steer, max_samples=samples_per_step,
                           step_size=step, seed=seed * 100_003 + t, time_limit=time_limit_per_step)
+            if forecast is not None and result.status in (Status.INVALID_START, Status.INVALID_GOAL):
+                result = plan(scenario.snapshot(t, x), steer=steer, max_samples=samples_per_step,
+                              step_size=step, seed=seed * 100_003 + t, time_limit=time_limit_per_step)
             samples += result.stats.samples
             steered += result.stats.steer_time_s
             looped += result.stats.time_s
