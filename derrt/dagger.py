@@ -72,8 +72,6 @@ def _student_episode(model_file: str, n_agents: int, split: str, seed: int, samp
     teacher = ForesightPlanner(foresight)
     out = []
     for t0 in _takeover_times(student.steps, student.outcome == "collision", every):
-        if t0 >= scenario.time_limit:
-            continue
         taken = simulate(scenario, samples_per_step=samples_per_step, seed=seed, planner=teacher,
                          start_time=t0, position=student.path[t0])
         if not taken.success:
@@ -143,6 +141,10 @@ def aggregate(a: TraceSet, b: TraceSet) -> TraceSet:
     if (a.env, a.split, a.step_size) != (b.env, b.split, b.step_size):
         raise InvalidInputError(f"cannot aggregate {a.env}/{a.split} traces at step {a.step_size} with "
                                 f"{b.env}/{b.split} traces at step {b.step_size}")
+    for t in (a, b):
+        missing = [c for c in ("n_agents", "t0") if len(t.columns.get(c, ())) != len(t)]
+        if missing:
+            raise InvalidInputError(f"cannot aggregate roundabout traces without their columns {missing}")
     columns = {c: list(a.columns[c]) + list(b.columns[c]) for c in ("n_agents", "t0")}
     meta = {"rounds": a.meta.get("rounds", 0) + 1, "base": a.meta.get("base", a.meta),
             "dagger_traces": a.meta.get("dagger_traces", 0) + len(b),

@@ -739,6 +739,8 @@ def _check_proposal(model: object) -> None:
     missing = []
     if not isinstance(model, ProposalModel):
         missing.append(f"{type(model).__name__} has no proposal(state) (derrt.seam.ProposalModel)")
+    elif not getattr(model, "can_propose", True):
+        missing.append(f"this {type(model).__name__} cannot propose ({model.cannot_propose_because})")
     if not isinstance(model.observer, ProposalObserver):
         missing.append(f"its observer {type(model.observer).__name__} has no unstep() "
                        "(derrt.observers.ProposalObserver)")

@@ -219,10 +219,13 @@ def test_the_gated_gru_keeps_the_trained_nets_gate_and_gaussians_on_every_pair(g
     np.testing.assert_array_equal(rows[0], log_p)
     with pytest.raises(derrt.InvalidInputError, match="cannot propose"):
         gated.proposal(state)
+    with pytest.raises(derrt.InvalidInputError, match="cannot propose"):     # refused before any plan
+        derrt.steering.ModelSteer(gated, mode="proposal")
 
 
 def test_gated_training_weights_the_pairs_by_the_gate(traces):
-    """The gated loss is the mixture's: a gate pushed all onto one pair gives that pair's own loss."""
+    """The gated loss is the mixture's: a flat gate gives the equal mixture, a gate pushed all
+    onto the local pair that pair's own loss."""
     from derrt.models.multiagent import _gated_nll
 
     model = AgentsGRUSteering(gate=True, hidden=8, embed=8, epochs=1, seed=0)
@@ -240,6 +243,16 @@ def test_gated_training_weights_the_pairs_by_the_gate(traces):
             ref.append(torch.logsumexp(log_p, 0) - np.log(len(x)))
         steps = sum(len(r) for r in ref)
         assert equal == pytest.approx(-float(sum(r.sum() for r in ref)) / steps, rel=1e-5)
+        # the last feature is "agent present": one embedding unit made to read it, and a large
+        # negative gate weight on that unit, leave the local pair alone
+        net.embed.weight[0].zero_()
+        net.embed.weight[0, -1] = 50.0
+        net.embed.bias[0] = 0.0
+        net.gate.weight[0, 0] = -1e4
+        local = float(_gated_nll(net, items[:3]))
+        own = [derrt.models.gru.gaussian_log_density(net(x[:1, :-1])[0], x[:1, 1:, :2])[0] for x in pairs]
+        assert local == pytest.approx(-float(sum(o.sum() for o in own)) / steps, rel=1e-4)
+        assert local != pytest.approx(equal, rel=1e-3)
 
 
 def test_foresight_features_match_a_dense_search_for_the_closest_approach():
@@ -261,7 +274,7 @@ def test_foresight_features_match_a_dense_search_for_the_closest_approach():
             gaps = np.linalg.norm(rel[None] + taus[:, None] * vel[None], axis=1)
             best = int(gaps.argmin())
             assert agent[i, j, 7] == pytest.approx(min(gaps[best], 4.0), abs=1e-6)
-            assert agent[i, j, 6] * 10.0 == pytest.approx(taus[best], abs=1e-3) or gaps.ptp() < 1e-9
+            assert agent[i, j, 6] * 10.0 == pytest.approx(taus[best], abs=1e-3) or np.ptp(gaps) < 1e-9
             closing = -(gaps[1] - gaps[0]) / (taus[1] - taus[0])
             assert agent[i, j, 5] == pytest.approx(closing, abs=1e-3)
     assert (agent[:, 3, 5:7] == 0).all()                                   # standing: no closing, no approach
@@ -434,6 +447,19 @@ def test_replanning_with_a_forecast_keeps_out_of_the_forecast_capsules(which, re
         derrt.simulate(sc, forecast="orbit")
     with pytest.raises(derrt.InvalidInputError, match="one of them"):
         derrt.simulate(sc, forecast=forecast, planner=lambda *a: np.empty((0, 2)))
+
+
+def test_where_the_forecast_covers_the_goal_the_replanning_falls_back_to_the_snapshot():
+    from derrt.agents import Forecast
+
+    sc = roundabout(4, "test", 2, time_limit=4)
+    forecast = Forecast(6, "straight")
+    covered = derrt.plan(forecast.problem(sc, 3, sc.problem.start), max_samples=50, step_size=6.0)
+    assert covered.status == derrt.Status.INVALID_GOAL                       # a capsule covers the goal at t = 3
+    with_forecast = derrt.simulate(sc, seed=1, start_time=3, forecast=forecast)
+    plain = derrt.simulate(sc, seed=1, start_time=3)
+    np.testing.assert_array_equal(with_forecast.path, plain.path)
+    assert with_forecast.samples == plain.samples > 0
 
 
 def test_simulate_rejects_a_model_that_is_not_a_sequence_model():

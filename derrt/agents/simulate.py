@@ -95,7 +95,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     instead of their current discs; where those cover the robot or its goal, the
     plain snapshot. ``start_time`` and ``position`` resume an episode from time step ``start_time`` with
     the robot at ``position`` (default: the start), so a planner can take over from
-    where another left the robot (:func:`derrt.traces.dagger_traces`); the returned
+    where another left the robot (:func:`derrt.dagger.dagger_traces`); the returned
     path starts there and ``steps`` counts the steps from there.
     """
     from ..envs.roundabout import Roundabout
@@ -126,7 +126,7 @@ def simulate(scenario, model=None, samples_per_step: int = 100, *, seed: int = 0
     static = make_checker(p.world, p.robot_radius)
     reach = p.robot_radius + scenario.agent_radius
     x = p.start.copy() if position is None else _validate.point("position", position, 2)
-    if not static.state_valid(x):
+    if position is not None and not static.state_valid(x):
         raise InvalidInputError(f"position {x.tolist()} is not collision-free among the static obstacles")
     path = [x.copy()]
     spent = steered = looped = 0.0

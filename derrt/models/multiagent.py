@@ -136,11 +136,18 @@ class AgentsGRUSteering(GRUSteering):
                                codes.reshape(len(steps), p, -1))
         return out.reshape(len(steps), -1)
 
+    @property
+    def can_propose(self) -> bool:
+        """Whether ``mode="proposal"`` may draw from :meth:`proposal`: not with a gate."""
+        return not self.gated
+
+    cannot_propose_because = "a gate weights its pairs unequally; the proposal draws equally weighted components"
+
     def proposal(self, state) -> tuple[np.ndarray, np.ndarray]:
         """Every pair's Gaussian over the next step: means and log standard deviations (pairs, 2)."""
         if self.gated:
-            raise InvalidInputError("a gated per-agent GRU weights its pairs unequally and cannot propose "
-                                    "(mode='proposal' draws equally weighted components); use mode='candidates'")
+            raise InvalidInputError(f"a gated per-agent GRU cannot propose ({self.cannot_propose_because}); "
+                                    "use mode='candidates'")
         heads = state.reshape(-1, self.slot_size)[:, -HEAD:]
         return heads[:, :2], heads[:, 2:]
 
@@ -152,7 +159,8 @@ class AgentsGRUSteering(GRUSteering):
     def sequence_groups(self, traces) -> tuple[list[np.ndarray], np.ndarray]:
         """The pair sequences, grouped by episode: the validation split holds out whole
         episodes, so no sibling pair or overlapping cut of a held-out trace is trained on.
-        A gated model trains its pairs together: one item per trace, (T + 1, pairs, F)."""
+        A gated model trains its pairs together: one item per trace, (T + 1, pairs, F), so
+        its ``batch_size`` counts traces, not pair sequences."""
         seqs, groups = [], []
         for i, path in enumerate(traces.paths):
             if len(path) < 2:
@@ -179,7 +187,7 @@ class AgentsGRUSteering(GRUSteering):
     @classmethod
     def _from_hyper(cls, observer, hyper: dict):
         return cls(observer, hidden=int(hyper["hidden"]), layers=int(hyper["layers"]), embed=int(hyper["embed"]),
-                   gate=bool(hyper.get("gate", False)))
+                   gate=hyper.get("gate", False))             # validated: a flag, not any truthy value
 
     def _pair_sequences(self, traces, i: int) -> list[np.ndarray]:
         path = traces.paths[i]
