@@ -42,6 +42,7 @@ import argparse
 import csv
 import math
 import re
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -164,7 +165,8 @@ def equal_time(runs: int, n_jobs: int, forecast: bool = False) -> int:
     t0 = time.perf_counter()
     learned = [*MODELS] + (["DeRRT*/GRU" + FORECAST] if forecast else [])
     bases = ["RRT*"] + (["RRT*" + FORECAST] if forecast else [])
-    base_of = {p: "RRT*" + (FORECAST if p.endswith(FORECAST) else "") for p in learned}
+    # each DeRRT*'s time also given to RRT*, and to RRT* among the same capsules for one among them
+    base_of = {p: ["RRT*"] + (["RRT*" + FORECAST] if p.endswith(FORECAST) else []) for p in learned}
     jobs = [(p, n, "test", i) for p in bases + learned for n in AGENTS for i in range(runs)]
     rows = parallel(run_one, jobs, n_jobs, "episodes")
 
@@ -192,15 +194,16 @@ def equal_time(runs: int, n_jobs: int, forecast: bool = False) -> int:
     for p in learned:
         # (at least 1 ms: an episode may end before any planning loop runs)
         budget = {n: max(per_step(of(p, n), "loop_time_s"), 1e-3) for n in AGENTS}
-        timed = parallel(run_one, [(base_of[p], n, "test", i, None, 1_000_000, budget[n]) for n in AGENTS
-                                   for i in range(runs)], n_jobs, "RRT* at equal time")
-        for r in timed:
-            r["planner"] = f"{base_of[p]} @ {p}'s time"
-        rows += timed
+        for base in base_of[p]:
+            timed = parallel(run_one, [(base, n, "test", i, None, 1_000_000, budget[n]) for n in AGENTS
+                                       for i in range(runs)], n_jobs, "RRT* at equal time")
+            for r in timed:
+                r["planner"] = f"{base} @ {p}'s time"
+            rows += timed
     lines += ["\n| agents | planner | success | 95% CI | path length (n) | samples per step | "
               "loop ms per step | planning ms per step |", "|---:|---|---:|---:|---:|---:|---:|---:|"]
     for n in AGENTS:
-        for p in (*bases, *learned, *(f"{base_of[m]} @ {m}'s time" for m in learned)):
+        for p in (*bases, *learned, *(f"{b} @ {m}'s time" for m in learned for b in base_of[m])):
             rs = of(p, n)
             ok = sum(r["outcome"] == "success" for r in rs)
             lo, hi = wilson(ok, len(rs))
@@ -483,7 +486,7 @@ def main() -> int:
                                                                 for p in planners))
     save_rows(RESULTS / f"roundabout{suffix}.csv", rows, args.ompl_log, time.perf_counter() - t0)
     cmd = "python benchmarks/roundabout.py" + (" --quick" if args.quick else "") \
-        + ("" if set(planners) == set(PLANNERS) else f" --planners {args.planners}")
+        + ("" if set(planners) == set(PLANNERS) else f" --planners {shlex.quote(args.planners)}")
     settings = ", ".join(f"{p} {carried(p)}" for p in MODELS)
     md = [f"## Table II: roundabout, {runs} test episodes per agent count"
           + (f" ({joint_runs} for RRT*-joint)" if joint_runs != runs and "RRT*-joint" in planners else "") + "\n",
