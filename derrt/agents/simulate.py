@@ -3,7 +3,8 @@
 ``simulate(scenario)`` runs one episode of a :class:`derrt.envs.roundabout.Roundabout`.
 At every time step the robot plans from where it is with ``samples_per_step``
 samples, seeing the other agents as a *static snapshot* (discs at their current
-positions, as the plain RRT* baseline of the paper does), and moves at most
+positions, as the plain RRT* baseline of the paper does; with ``forecast=`` the discs
+they sweep over their forecast next moves, :class:`derrt.agents.Forecast`), and moves at most
 ``scenario.robot_speed`` along the plan. Between two time steps the robot and every
 agent move on straight segments; a collision is any overlap at any instant of that
 motion (:func:`derrt.collision.swept_contact`), not only at the end points, and touching the static
