@@ -27,7 +27,7 @@ import numpy as np
 from . import _validate
 from .collision import make_checker
 from .exceptions import InvalidInputError
-from .traces import TraceSet, _n_jobs, _stopping, resample_path
+from .traces import TraceSet, _stopping, check_episode_settings, resample_path
 
 #: Steps before a student's collision from which the teacher also takes over (0: the
 #: state it made the fatal move from): where the student went wrong is what its
@@ -98,15 +98,8 @@ def dagger_traces(model, n_episodes: int, agents=(1, 2, 3, 4), split: str = "tra
     :func:`derrt.traces.collect_episode_traces`, on the student's states). ``meta``
     counts the student's successes.
     """
-    checks = (("n_episodes", n_episodes, 1), ("samples_per_step", samples_per_step, 1), ("every", every, 1),
-              ("horizon", horizon, 2), ("foresight", foresight, 1), ("seed", seed, 0))
-    for name, v, low in checks:
-        _validate.integer(name, v, minimum=low)
-    agents = [_validate.integer("agents", a, minimum=0) for a in agents]
-    if not agents:
-        raise InvalidInputError("agents must name at least one agent count")
-    _n_jobs(n_jobs)
-    _validate.flag("progress", progress)
+    agents = check_episode_settings(n_episodes, agents, samples_per_step, every, horizon, seed, n_jobs, progress)
+    _validate.integer("foresight", foresight, minimum=1)
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 

@@ -365,6 +365,21 @@ def _episode_traces(n_agents: int, split: str, seed: int, samples_per_step: int,
     return out
 
 
+def check_episode_settings(n_episodes, agents, samples_per_step, every, horizon, seed, n_jobs,
+                           progress) -> list[int]:
+    """The settings every collection of roundabout episode traces takes, checked; the agent counts as a list."""
+    checks = (("n_episodes", n_episodes, 1), ("samples_per_step", samples_per_step, 1), ("every", every, 1),
+              ("horizon", horizon, 2), ("seed", seed, 0))
+    for name, v, low in checks:
+        _validate.integer(name, v, minimum=low)
+    agents = [_validate.integer("agents", a, minimum=0) for a in agents]
+    if not agents:
+        raise InvalidInputError("agents must name at least one agent count")
+    _n_jobs(n_jobs)
+    _validate.flag("progress", progress)
+    return agents
+
+
 def collect_episode_traces(n_episodes: int, agents=(1, 2, 3, 4), split: str = "train", samples_per_step: int = 100,
                            every: int = 10, horizon: int = 8, foresight: int = 6, seed: int = 0,
                            n_jobs: int = -1, progress: bool = True) -> TraceSet:
@@ -381,15 +396,8 @@ def collect_episode_traces(n_episodes: int, agents=(1, 2, 3, 4), split: str = "t
     moves that turned out collision-free among the agents' real motion, observed the
     way a replanning robot observes them.
     """
-    checks = (("n_episodes", n_episodes, 1), ("samples_per_step", samples_per_step, 1), ("every", every, 1),
-              ("horizon", horizon, 2), ("foresight", foresight, 0), ("seed", seed, 0))
-    for name, v, low in checks:
-        _validate.integer(name, v, minimum=low)
-    agents = [_validate.integer("agents", a, minimum=0) for a in agents]
-    if not agents:
-        raise InvalidInputError("agents must name at least one agent count")
-    _n_jobs(n_jobs)
-    _validate.flag("progress", progress)
+    agents = check_episode_settings(n_episodes, agents, samples_per_step, every, horizon, seed, n_jobs, progress)
+    _validate.integer("foresight", foresight, minimum=0)
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 
