@@ -16,6 +16,7 @@ from ._version import __version__
 from .agents import Episode, simulate
 from .envs import Scenario
 from .exceptions import DerrtError, InvalidInputError, InvalidTypeError, NotFittedError
+from .footprint import Footprint
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import plan
 from .steering import CueSteer, ModelSteer, Steer
@@ -49,6 +50,7 @@ __all__ = [
     "agents",
     "DerrtError",
     "Episode",
+    "Footprint",
     "InvalidInputError",
     "InvalidTypeError",
     "CueSteer",

@@ -82,6 +82,11 @@ class CollisionChecker(ABC):
         self._has_obstacles = bool(world.obstacles) or not self.tests_world_obstacles_only
 
     @property
+    def state_dim(self) -> int:
+        """Coordinates of the states it checks (the world's dimension; 3 for a pose in SE(2))."""
+        return len(self._low)
+
+    @property
     def checks(self) -> int:
         """All checks so far: states plus motions."""
         return self.state_checks + self.motion_checks
@@ -154,7 +159,8 @@ class CollisionChecker(ABC):
 
 def make_checker(world: World, robot_radius: float = 0.0, backend: str = "auto") -> CollisionChecker:
     """The collision checker named ``backend`` (one of :data:`BACKENDS`). ``"auto"`` is the grid
-    backend for a point robot on a world built from an occupancy grid, GEOS otherwise."""
+    backend for a point robot on a world built from an occupancy grid, GEOS otherwise. (A polygon
+    footprint has its own: :class:`derrt.footprint_checker.FootprintChecker`.)"""
     if backend == "auto" and world.grid is not None and robot_radius == 0:
         return GridChecker(world, robot_radius)
     if backend in ("auto", "geos"):

@@ -345,6 +345,12 @@ class NearestLookahead:
         the nearest (``nearest(j)``) exactly when it is strictly nearer than this."""
         return self._d2
 
+    def farther_than_snapshot(self, x: np.ndarray, start: int, stop: int) -> np.ndarray:
+        """Whether ``x`` is no nearer to each of ``queries[start:stop]`` than its snapshot point:
+        where False, a node added at ``x`` may now be that query's nearest."""
+        rest = x - self.queries[start:stop]
+        return np.einsum("ij,ij->i", rest, rest) >= self._d2[start:stop]
+
     def nearest(self, j: int) -> int:
         """Index of the point nearest to ``queries[j]`` in the index as it is now."""
         n = len(self._index)
@@ -354,6 +360,98 @@ class NearestLookahead:
         d2 = np.einsum("ij,ij->j", diff, diff)
         m = int(d2.argmin())
         return self._n0 + m if d2[m] < self._d2[j] else int(self._idx[j])
+
+
+class LinearIndex:
+    """Exact nearest neighbours under any state space's metric, by scanning every point (OMPL's
+    ``NearestNeighborsLinear``): the index of a space without a k-d tree (SE(2), whose heading
+    wraps and whose metric is a weighted sum). A scan is one vectorised distance computation
+    over the points, which at the few thousand nodes of a plan costs tens of microseconds.
+    Ties go to the earliest point. Same queries as :class:`IncrementalKDTree`."""
+
+    def __init__(self, space, capacity: int = 1024) -> None:
+        self.space = space
+        self.dim = space.dim
+        self._pts = np.empty((max(int(capacity), 1), self.dim))
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    @property
+    def points(self) -> np.ndarray:
+        """(n, d) view of the points in insertion order."""
+        return self._pts[: self._n]
+
+    def add(self, x: np.ndarray) -> int:
+        if self._n == len(self._pts):
+            grown = np.empty((2 * self._n, self.dim))
+            grown[: self._n] = self._pts[: self._n]
+            self._pts = grown
+        self._pts[self._n] = x
+        self._n += 1
+        return self._n - 1
+
+    def nearest(self, x: np.ndarray) -> tuple[int, float]:
+        if not self._n:
+            raise EmptyIndexError("nearest() on an empty index: add a point first")
+        d = self.space.distances(x, self.points)
+        i = int(d.argmin())
+        return i, float(d[i])
+
+    def within(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+        d = self.space.distances(x, self.points)
+        idx = (d <= r).nonzero()[0]
+        return idx, d[idx]
+
+    def k_nearest(self, x: np.ndarray, k: int, max_radius: float = np.inf
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` points nearest to ``x`` among those within ``max_radius`` (unordered)."""
+        if k <= 0 or not self._n:
+            return np.empty(0, np.intp), np.empty(0)
+        idx, d = self.within(x, max_radius)
+        if len(idx) > k:
+            keep = np.argpartition(d, k - 1)[:k]
+            idx, d = idx[keep], d[keep]
+        return idx, d
+
+    def lookahead(self, queries: np.ndarray) -> LinearLookahead:
+        return LinearLookahead(self, queries)
+
+
+class LinearLookahead:
+    """:class:`NearestLookahead` for a :class:`LinearIndex`: a chunk's nearest points in one
+    (m, n) distance computation, kept exact as points arrive."""
+
+    def __init__(self, index: LinearIndex, queries: np.ndarray) -> None:
+        self._index = index
+        self.queries = np.asarray(queries, dtype=float)
+        self._n0 = n = len(index)
+        if n:
+            d = index.space.distances(self.queries[:, None, :], index.points[None, :, :])
+            self._idx = d.argmin(axis=1)
+            self._d = d[np.arange(len(d)), self._idx]
+        else:
+            self._idx = np.full(len(self.queries), -1, np.intp)
+            self._d = np.full(len(self.queries), np.inf)
+
+    def __len__(self) -> int:
+        return len(self.queries)
+
+    @property
+    def at_snapshot(self) -> np.ndarray:
+        return self._idx
+
+    def farther_than_snapshot(self, x: np.ndarray, start: int, stop: int) -> np.ndarray:
+        return self._index.space.distances(x, self.queries[start:stop]) >= self._d[start:stop]
+
+    def nearest(self, j: int) -> int:
+        n = len(self._index)
+        if n == self._n0:
+            return int(self._idx[j])
+        d = self._index.space.distances(self.queries[j], self._index.points[self._n0:n])
+        m = int(d.argmin())
+        return self._n0 + m if d[m] < self._d[j] else int(self._idx[j])
 
 
 class BruteForceIndex:

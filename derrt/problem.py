@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
+from .footprint import Footprint
+from .spaces import SE2, RealVector, StateSpace, wrap_angle
 from .tree import TreeSnapshot
 from .world import World
 
@@ -26,10 +29,12 @@ class Status(enum.Enum):
 #: world, as the default steering range does (0.2 of the diagonal), so a map in metres and
 #: the same map in cells get the same goal region.
 GOAL_FRACTION = 0.01
+#: Default heading tolerance of an SE(2) goal region (radians): within 15 degrees of the goal's heading.
+HEADING_TOLERANCE = math.pi / 12
 
 
 class Problem:
-    """A world, a start, a goal region (a ball) and the robot's radius.
+    """A world, a start, a goal region (a ball) and the robot's body.
 
     ``goal_radius=None`` is :data:`GOAL_FRACTION` of the world's diagonal (a world-relative
     default, like the steering range's); every length here is in the world's units. The
@@ -43,25 +48,63 @@ class Problem:
     time step) for observers that watch them (:class:`derrt.observers.Agents`); the
     planner itself never reads it -- agents are obstacles only where the world draws
     them.
+
+    ``footprint`` is the robot's body (:class:`derrt.Footprint`, or what
+    :meth:`derrt.Footprint.parse` reads: nav2's vertex list, a radius). A polygon makes the
+    problem one in SE(2) (:attr:`space`): ``start`` and ``goal`` are poses ``(x, y, heading)``
+    (radians, wrapped to ``[-pi, pi)``), a path's rows are poses, and the goal region is the
+    poses within ``goal_radius`` of the goal's position *and* within ``heading_tolerance``
+    (default :data:`HEADING_TOLERANCE`) of its heading. A disc footprint is ``robot_radius``:
+    a point problem in the plane, exactly as before.
     """
 
     def __init__(self, world: World, start, goal, goal_radius: float | None = None,
-                 robot_radius: float = 0.0, landmarks=None, agents=None) -> None:
+                 robot_radius: float = 0.0, landmarks=None, agents=None, footprint=None,
+                 heading_tolerance: float | None = None) -> None:
         if not isinstance(world, World):
             raise InvalidTypeError(f"world must be a derrt.World, got {type(world).__name__}")
         self.world = world
-        self.start = _validate.point("start", start, world.dim)
-        self.goal = _validate.point("goal", goal, world.dim)
+        robot_radius = _validate.real("robot_radius", robot_radius, minimum=0.0)
+        self.footprint = None if footprint is None else Footprint.parse(footprint)
+        if self.footprint is not None:
+            if robot_radius != 0.0:
+                raise InvalidInputError(f"give the robot's body as footprint= or as robot_radius=, not both "
+                                        f"(got robot_radius={robot_radius} and footprint={self.footprint!r})")
+            if self.footprint.is_disc:
+                robot_radius = self.footprint.radius
+            elif world.dim != 2:
+                raise InvalidInputError(f"a polygon footprint moves in a 2-D world, this one has dimension "
+                                        f"{world.dim}")
+        self.space: StateSpace = SE2(world.low, world.high) if self.turns else RealVector(world.low, world.high)
+        dim, what = (3, "a pose (x, y, heading)") if self.turns else (world.dim, None)
+        self.start = self.space.normalise(_point("start", start, dim, what))
+        self.goal = self.space.normalise(_point("goal", goal, dim, what))
         for name, p in (("start", self.start), ("goal", self.goal)):
-            if not world.in_bounds(p[None])[0]:
+            if not world.in_bounds(p[None, :world.dim])[0]:
                 raise InvalidInputError(
                     f"{name} {p.tolist()} is outside the world bounds {world.bounds.tolist()}")
         if goal_radius is None:
             goal_radius = GOAL_FRACTION * world.diagonal
         self.goal_radius = _validate.real("goal_radius", goal_radius, minimum=0.0)
-        self.robot_radius = _validate.real("robot_radius", robot_radius, minimum=0.0)
-        self.landmarks = None if landmarks is None else _check_landmarks(landmarks, world.dim)
+        self.robot_radius = robot_radius
+        if heading_tolerance is not None and not self.turns:
+            raise InvalidInputError(f"heading_tolerance={heading_tolerance!r} needs a polygon footprint: a point "
+                                    "or a disc has no heading")
+        if self.turns:
+            tol = HEADING_TOLERANCE if heading_tolerance is None else heading_tolerance
+            self.heading_tolerance = _validate.real("heading_tolerance", tol, minimum=0.0, strict=True)
+            # the goal test as one number: the heading's error, scaled so that the tolerance
+            # counts as the radius (goal_gap_sq)
+            self._heading_scale = (self.goal_radius if self.goal_radius > 0 else 1.0) / self.heading_tolerance
+        else:
+            self.heading_tolerance = None
+        self.landmarks = None if landmarks is None else _check_landmarks(landmarks, 2 if self.turns else world.dim)
         self.agents = None if agents is None else _check_agents(agents)
+
+    @property
+    def turns(self) -> bool:
+        """Whether the robot has a heading: a polygon footprint (the problem is in SE(2))."""
+        return self.footprint is not None and not self.footprint.is_disc
 
     #: How many leading coordinates the goal region constrains (None: all of them); a
     #: joint-space problem (:class:`derrt.agents.JointProblem`) constrains the robot's only.
@@ -69,7 +112,8 @@ class Problem:
 
     @property
     def dim(self) -> int:
-        return self.world.dim
+        """Coordinates per state: the world's dimension, or 3 for a pose in SE(2)."""
+        return self.space.dim
 
     @property
     def goal_radius_sq(self) -> float:
@@ -79,15 +123,28 @@ class Problem:
 
     def goal_gap_sq(self, x: np.ndarray) -> float:
         """The squared distance from one state to the goal's centre, over the coordinates the
-        goal constrains: the planner's per-node goal test is ``goal_gap_sq(x) <= goal_radius_sq``."""
+        goal constrains: the planner's per-node goal test is ``goal_gap_sq(x) <= goal_radius_sq``.
+        In SE(2) it is the larger of the position's squared distance and the heading's error
+        squared, scaled by ``goal_radius / heading_tolerance``: inside both tolerances exactly
+        when it is at most ``goal_radius_sq``."""
+        if self.heading_tolerance is not None:
+            dx, dy, dh = (x - self.goal).tolist()
+            turn = ((dh + math.pi) % (2.0 * math.pi) - math.pi) * self._heading_scale
+            return max(dx * dx + dy * dy, turn * turn)
         g = self.goal_coordinates or self.dim
         d = x[:g] - self.goal[:g]
         return float(d @ d)
 
     def in_goal(self, points: np.ndarray) -> np.ndarray:
-        """(..., d) states -> whether each lies in the goal ball (the planner's test, in rows)."""
+        """(..., d) states -> whether each lies in the goal region (the planner's test, in rows)."""
+        points = np.asarray(points, dtype=float)
+        if self.heading_tolerance is not None:
+            d = points - self.goal
+            turn = wrap_angle(d[..., 2]) * self._heading_scale
+            gap = np.maximum(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1], turn * turn)
+            return gap <= self.goal_radius_sq
         g = self.goal_coordinates or self.dim
-        d = np.asarray(points, dtype=float)[..., :g] - self.goal[:g]
+        d = points[..., :g] - self.goal[:g]
         return np.einsum("...i,...i->...", d, d) <= self.goal_radius_sq
 
     def to_dict(self) -> dict:
@@ -95,6 +152,10 @@ class Problem:
         d = self.world.to_dict()
         d.update(start=self.start.tolist(), goal=self.goal.tolist(), goal_radius=self.goal_radius,
                  robot_radius=self.robot_radius)
+        if self.turns:
+            d.update(footprint=self.footprint.to_list(), footprint_margin=self.footprint.margin,
+                     heading_tolerance=self.heading_tolerance)
+            del d["robot_radius"]
         if self.landmarks is not None:
             d["landmarks"] = self.landmarks.tolist()
         if self.agents is not None:
@@ -110,13 +171,29 @@ class Problem:
         if missing:
             raise InvalidInputError(f"problem description lacks {missing!r}")
         world = World.from_dict(data)
+        footprint = data.get("footprint")
+        if footprint is not None and data.get("footprint_margin") is not None:
+            footprint = Footprint(footprint, margin=data["footprint_margin"])
         return cls(world, data["start"], data["goal"], goal_radius=data.get("goal_radius"),
                    robot_radius=data.get("robot_radius", 0.0), landmarks=data.get("landmarks"),
-                   agents=data.get("agents"))
+                   agents=data.get("agents"), footprint=footprint,
+                   heading_tolerance=data.get("heading_tolerance"))
 
     def __repr__(self) -> str:
+        body = (f"footprint={self.footprint!r}, heading_tolerance={self.heading_tolerance}" if self.turns
+                else f"robot_radius={self.robot_radius}")
         return (f"Problem(world={self.world!r}, start={self.start.tolist()}, goal={self.goal.tolist()}, "
-                f"goal_radius={self.goal_radius}, robot_radius={self.robot_radius})")
+                f"goal_radius={self.goal_radius}, {body})")
+
+
+def _point(name: str, value: object, dim: int, what: str | None) -> np.ndarray:
+    """``value`` as a finite (dim,) vector; ``what`` names the expected form in the error."""
+    if what is None:
+        return _validate.point(name, value, dim)
+    try:
+        return _validate.point(name, value, dim)
+    except InvalidInputError as e:
+        raise InvalidInputError(f"{e}: with a polygon footprint the {name} is {what}") from None
 
 
 def _check_landmarks(landmarks, dim: int) -> np.ndarray:

@@ -22,8 +22,8 @@ from . import _validate
 from ._threads import single_threaded
 from .collision import BACKENDS, CollisionChecker, make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
+from .footprint_checker import FootprintChecker
 from .informed import InformedSampler
-from .neighbors import IncrementalKDTree
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .seam import check_mode
 from .steering import SAMPLE_CHUNK, ModelSteer, Steer
@@ -86,6 +86,17 @@ def goal_reachable(problem: Problem, checker: CollisionChecker) -> bool:
     if checker.state_valid(problem.goal):
         return True
     rng = np.random.default_rng(0)
+    if problem.turns:   # poses: positions in the disc, headings within the tolerance
+        d = 2
+        direction = rng.standard_normal((GOAL_PROBES, 2))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        radius = problem.goal_radius * np.sqrt(rng.random(GOAL_PROBES))
+        turn = problem.heading_tolerance * rng.uniform(-1.0, 1.0, GOAL_PROBES)
+        with np.errstate(over="ignore", invalid="ignore"):
+            xy = np.clip(problem.goal[:2] + direction * radius[:, None], problem.world.low, problem.world.high)
+        probes = problem.space.normalise(np.column_stack([xy, problem.goal[2] + turn]))
+        probes = probes[problem.in_goal(probes) & np.isfinite(probes).all(axis=1)]
+        return bool(probes.size) and bool(checker.states_valid(probes).any())
     d = problem.dim
     direction = rng.standard_normal((GOAL_PROBES, d))
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
@@ -174,6 +185,10 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     if informed and problem.goal_coordinates is not None:
         raise InvalidInputError("informed=True needs a goal state in every coordinate; this problem's goal "
                                 f"constrains only the first {problem.goal_coordinates}")
+    if informed and problem.turns:
+        raise InvalidInputError("informed=True samples the Euclidean ellipse that can improve a path; a polygon "
+                                "footprint plans in SE(2), where derrt has no informed sampler: plan it with "
+                                "informed=False")
     steering = {"k": config.k, "classic_weight": config.classic_weight, "mode": config.mode}
     given = [name for name, v in steering.items() if v is not None]
     if steer is None and model is not None:
@@ -196,8 +211,9 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
     if checker is not None and collision != "auto":
         raise InvalidInputError(f"collision={collision!r} picks a built-in backend, and checker= replaces the "
                                 "checker outright: pass one of them")
-    if checker is not None and checker.world.dim != problem.dim:
-        raise InvalidInputError(f"the checker's world has dim {checker.world.dim}, the problem dim {problem.dim}")
+    if checker is not None and checker.state_dim != problem.dim:
+        raise InvalidInputError(f"the checker checks states of dim {checker.state_dim}, the problem's have dim "
+                                f"{problem.dim}")
     cells = ModelCells.of(steer, problem) if checker is None else None
     step = config.step_size
     if cells is not None:   # a grid map drawn in other units than the model's raster: plan in its cells
@@ -206,13 +222,24 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
             on_progress = cells.progress(on_progress)
     if step is None:   # a model steers in the steps it was tuned with
         step = steer.preferred_step_size()
-    if step is None:
-        step = STEP_FRACTION * problem.world.diagonal
+    if step is None:   # a point's: the world's diagonal; a pose's: SE(2)'s extent, which counts turning
+        step = STEP_FRACTION * (problem.space.extent if problem.turns else problem.world.diagonal)
     with single_threaded():
         if checker is None:
-            checker = make_checker(problem.world, problem.robot_radius, collision)
+            checker = _checker_for(problem, collision)
         result = RRTStar(problem, checker, steer, step, config, on_progress).solve(started)
     return result if cells is None else cells.back(result)
+
+
+def _checker_for(problem: Problem, backend: str) -> CollisionChecker:
+    """The built-in checker of the problem's robot: a point or disc (``backend`` picks which
+    :func:`derrt.collision.make_checker`), or a polygon footprint in SE(2), through GEOS."""
+    if not problem.turns:
+        return make_checker(problem.world, problem.robot_radius, backend)
+    if backend not in ("auto", "geos"):
+        raise InvalidInputError(f"a polygon footprint is checked through GEOS (collision='auto' or 'geos'), "
+                                f"got collision={backend!r}")
+    return FootprintChecker(problem.world, problem.footprint)
 
 
 @dataclass(frozen=True)
@@ -307,7 +334,8 @@ class RRTStar:
 
         rng = np.random.default_rng(cfg.seed)
         sample_rng, steer_rng = rng.spawn(2)
-        index = IncrementalKDTree(dim)
+        space = p.space
+        index = space.index()
         index.add(p.start)
         steer = self.steer
         deadline = None if cfg.time_limit is None else started + cfg.time_limit
@@ -321,7 +349,8 @@ class RRTStar:
             steer.node_added(tree, 0)
 
         goal_gap_sq, goal_r2 = p.goal_gap_sq, p.goal_radius_sq   # the goal test: goal_gap_sq(x) <= goal_r2
-        low, high = p.world.low, p.world.high
+        low, high = space.low, space.high
+        distance = space.distance
         step = self.step_size
         reach = step * (1.0 + 1e-9)  # connections up to step_size, float round-off included
         k_const = k_rrt(dim)
@@ -362,7 +391,6 @@ class RRTStar:
                 # iterations whose guessed node still holds and whose guessed motion is rejected
                 # change nothing but the counters: runs of them are skipped in one step
                 skippable = ~guess_ok
-                snapshot_d2 = lookahead.snapshot_d2[:m]
                 guess_ok, guess = guess_ok.tolist(), guess.tolist()
             j = 0
             while j < m:
@@ -395,8 +423,7 @@ class RRTStar:
                     rejected += 1
                     continue
                 valid += 1
-                d = x_new - x_near
-                d_near = math.sqrt(d @ d)
+                d_near = distance(x_near, x_new)
                 if d_near == 0.0:  # x_new is already a node: nothing to add
                     continue
                 near, dist = index.k_nearest(x_new, rewire_neighbors(tree.n, k_const), reach)
@@ -404,8 +431,7 @@ class RRTStar:
                 i_new = tree.add(x_new, parent, cost)
                 index.add(x_new)
                 if guess_new is not None and j < m:   # later samples nearer the new node are no longer skippable
-                    rest = x_new - x_rands[j:m]
-                    skippable[j:] &= np.einsum("ij,ij->i", rest, rest) >= snapshot_d2[j:]
+                    skippable[j:] &= lookahead.farther_than_snapshot(x_new, j, m)
                 if tracks:
                     steer.node_added(tree, i_new)
                 d2 = goal_gap_sq(x_new)

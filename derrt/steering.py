@@ -32,6 +32,7 @@ from .seam import (
     default_steering,
     is_sequence_model,
 )
+from .spaces import RealVector, steer_point, steer_points
 
 if TYPE_CHECKING:
     from .tree import SearchTree
@@ -104,12 +105,15 @@ class Steer:
 
     def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator,
              problem: object = None) -> None:
-        """Called once per plan, before the first ``propose``."""
+        """Called once per plan, before the first ``propose``. The classic steer moves in the
+        problem's state space (``problem.space``: Euclidean, or SE(2) for a body that turns)."""
         self.step_size = step_size
+        # without a problem (a caller of the old signature), the plane's Euclidean steer
+        self.space = problem.space if isinstance(problem, Problem) else RealVector(tree.nodes[0], tree.nodes[0])
 
     def propose(self, tree: SearchTree, i_near: int, x_rand: np.ndarray) -> np.ndarray:
         """The point to try connecting from node ``i_near``."""
-        return steer_point(tree.nodes[i_near], x_rand, self.step_size)
+        return self.space.steer_point(tree.nodes[i_near], x_rand, self.step_size)
 
     def propose_chunk(self, tree: SearchTree, nears: np.ndarray, x_rands: np.ndarray) -> np.ndarray | None:
         """A chunk's proposals at once, one per sample ``x_rands[j]`` from node ``nears[j]`` (the
@@ -119,7 +123,7 @@ class Steer:
         ``nears[j]`` is still the nearest at iteration ``j`` and :meth:`reuse` agrees; elsewhere
         it calls :meth:`propose`. The classic steer is a pure function of the node and the
         sample, so a chunk is one array operation."""
-        return steer_points(tree.nodes[nears], x_rands, self.step_size)
+        return self.space.steer_points(tree.nodes[nears], x_rands, self.step_size)
 
     def reuse(self, j: int) -> bool:
         """Whether iteration ``j``'s batched proposal is what :meth:`propose` would give now
@@ -146,35 +150,6 @@ class Steer:
 
     def parents_changed(self, tree: SearchTree, nodes: list[int]) -> None:
         """The root paths of ``nodes`` changed (rewiring moved their subtree)."""
-
-
-def steer_point(x_near: np.ndarray, x_rand: np.ndarray, step_size: float) -> np.ndarray:
-    """``mu``: the point at most ``step_size`` from ``x_near`` on the way to ``x_rand``.
-
-    The length is summed coordinate by coordinate, in the same floating-point
-    operations as :func:`steer_points`, so the two agree bit for bit."""
-    diff = x_rand - x_near
-    d = diff.tolist()
-    d2 = d[0] * d[0]
-    for v in d[1:]:
-        d2 += v * v
-    dist = math.sqrt(d2)
-    if dist <= step_size:
-        return x_rand.copy()
-    return x_near + diff * (step_size / dist)
-
-
-def steer_points(x_near: np.ndarray, x_rand: np.ndarray, step_size: float) -> np.ndarray:
-    """:func:`steer_point` for (m, d) rows at once (the same numbers)."""
-    diff = x_rand - x_near
-    d2 = diff[:, 0] * diff[:, 0]
-    for c in range(1, diff.shape[1]):
-        d2 = d2 + diff[:, c] * diff[:, c]
-    dist = np.sqrt(d2)
-    out = x_rand.copy()
-    far = dist > step_size
-    out[far] = x_near[far] + diff[far] * (step_size / dist[far])[:, None]
-    return out
 
 
 class CueSteer(Steer):

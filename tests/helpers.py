@@ -140,3 +140,34 @@ class MinimalModel:
 
     def advance(self, state, x_from, x_to, features):
         return state + 1.0
+
+
+def placed_body(footprint: derrt.Footprint, pose) -> shapely.Geometry:
+    """The footprint's polygon at ``pose`` (x, y, heading), placed by shapely's own affine
+    transforms (not derrt's)."""
+    from shapely.affinity import translate
+
+    x, y, heading = (float(v) for v in pose)
+    turned = rotate(shapely.Polygon(footprint.points), heading, origin=(0.0, 0.0), use_radians=True)
+    return translate(turned, x, y)
+
+
+def sweep_clear(problem: derrt.Problem, path: np.ndarray, spacing: float | None = None) -> bool:
+    """Whether the footprint swept along ``path`` (poses; each motion translating along the
+    segment and turning the shorter way, at constant rates) meets no obstacle, judged by
+    dense sampling of placed polygons: no point of the body moves more than ``spacing``
+    (default a tenth of its margin) between two samples."""
+    fp = problem.footprint
+    spacing = fp.margin / 10.0 if spacing is None else spacing
+    union = problem.world.obstacle_union
+    for a, b in zip(path[:-1], path[1:]):
+        turn = (b[2] - a[2] + np.pi) % (2 * np.pi) - np.pi
+        travel = float(np.hypot(*(b[:2] - a[:2])) + fp.radius * abs(turn))
+        n = max(int(np.ceil(travel / spacing)), 1)
+        for t in np.linspace(0.0, 1.0, n + 1):
+            p = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * turn)
+            if not problem.world.in_bounds(np.array([p[:2]]))[0]:
+                return False
+            if not union.is_empty and placed_body(fp, p).intersects(union):
+                return False
+    return True
