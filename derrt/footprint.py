@@ -103,10 +103,11 @@ class Footprint:
             raise InvalidInputError("a disc has no vertices to place: it is checked as robot_radius")
         v = self.grown if grown else self.points
         poses = np.asarray(poses, dtype=float)
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        x = poses[:, 0:1] + c * v[:, 0] - s * v[:, 1]
-        y = poses[:, 1:2] + s * v[:, 0] + c * v[:, 1]
-        return np.stack([x, y], axis=-1)
+        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+        out = np.empty((len(poses), len(v), 2))
+        out[..., 0] = poses[:, 0:1] + c * v[:, 0] - s * v[:, 1]
+        out[..., 1] = poses[:, 1:2] + s * v[:, 0] + c * v[:, 1]
+        return out
 
     def to_list(self) -> list[list[float]] | float:
         """The vertices as a JSON-ready list (a disc: its radius)."""

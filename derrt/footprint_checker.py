@@ -18,6 +18,8 @@ must stay inside the world's bounds, as a disc's centre must; the heading is fre
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 
@@ -30,6 +32,7 @@ __all__ = ["COARSE", "FootprintChecker"]
 
 #: The first pass of a batched motion check looks at every COARSE-th pose of each motion.
 COARSE = 8
+TWO_PI = 2.0 * math.pi
 
 
 class FootprintChecker(CollisionChecker):
@@ -54,6 +57,7 @@ class FootprintChecker(CollisionChecker):
         self._spacing = 2.0 * footprint.margin
         self._reach = footprint.radius + footprint.margin   # of the grown body, from its reference point
         self.poses_checked = 0
+        self._fractions: dict[int, tuple[np.ndarray, ...]] = {}   # poses per motion -> its passes' fractions
 
     def poses_clear(self, poses: np.ndarray) -> np.ndarray:
         """(n, 3) poses -> whether the grown footprint at each meets no obstacle (no bounds test)."""
@@ -69,27 +73,39 @@ class FootprintChecker(CollisionChecker):
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         m = len(a)
         n = sweep_poses(a, b, self.footprint.radius, self._spacing)
+        d = b - a
+        d[:, 2] = (d[:, 2] + math.pi) % TWO_PI - math.pi
+        counts = n + 1
+        motion = np.repeat(np.arange(m), counts)
+        step = np.arange(len(motion)) - np.repeat(np.cumsum(counts) - counts, counts)   # 0..n per motion
+        last = n[motion]
+        first_pass = (step % np.minimum(COARSE, last) == 0) | (step == last)
+        t = step / last
         ok = np.ones(m, dtype=bool)
-        coarse = np.minimum(COARSE, n)
-        for fine in (False, True):
-            rows = ok.nonzero()[0]
-            if not rows.size:
-                break
-            counts = n[rows] + 1
-            motion = np.repeat(rows, counts)
-            step = np.arange(len(motion)) - np.repeat(np.cumsum(counts) - counts, counts)   # 0..n per motion
-            first_pass = (step % coarse[motion] == 0) | (step == n[motion])
-            take = ~first_pass if fine else first_pass
-            motion, step = motion[take], step[take]
-            if not motion.size:
-                continue
-            t = (step / n[motion])[:, None]
-            d = b[motion] - a[motion]
-            d[:, 2] = (d[:, 2] + np.pi) % (2.0 * np.pi) - np.pi
-            poses = a[motion] + t * d
-            clear = self.poses_clear(poses)
-            ok[np.unique(motion[~clear])] = False
+        for take in (first_pass, ~first_pass):
+            if not ok.all():   # the second pass: only motions the first passed
+                take &= ok[motion]
+            rows = motion[take]
+            if rows.size:
+                poses = a[rows] + t[take, None] * d[rows]
+                ok[rows[~self.poses_clear(poses)]] = False
         return ok
+
+    def _motion_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """One motion (the planner's steer check), with the poses' fractions kept per count."""
+        d = b - a
+        dx, dy, dh = d.tolist()
+        d[2] = dh = (dh + math.pi) % TWO_PI - math.pi
+        n = max(math.ceil((math.sqrt(dx * dx + dy * dy) + self.footprint.radius * abs(dh)) / self._spacing), 1)
+        passes = self._fractions.get(n)
+        if passes is None:
+            step = np.arange(n + 1)
+            first = (step % min(COARSE, n) == 0) | (step == n)
+            passes = self._fractions[n] = tuple(f[:, None] for f in (step[first] / n, step[~first] / n) if f.size)
+        for t in passes:
+            if not self.poses_clear(a + t * d).all():
+                return False
+        return True
 
     def __repr__(self) -> str:
         return f"FootprintChecker({self.footprint!r})"

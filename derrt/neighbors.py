@@ -372,7 +372,7 @@ class LinearIndex:
     def __init__(self, space, capacity: int = 1024) -> None:
         self.space = space
         self.dim = space.dim
-        self._pts = np.empty((max(int(capacity), 1), self.dim))
+        self._cols = np.empty((self.dim, max(int(capacity), 1)))   # (d, capacity), as IncrementalKDTree's
         self._n = 0
 
     def __len__(self) -> int:
@@ -381,26 +381,29 @@ class LinearIndex:
     @property
     def points(self) -> np.ndarray:
         """(n, d) view of the points in insertion order."""
-        return self._pts[: self._n]
+        return self._cols[:, : self._n].T
 
     def add(self, x: np.ndarray) -> int:
-        if self._n == len(self._pts):
-            grown = np.empty((2 * self._n, self.dim))
-            grown[: self._n] = self._pts[: self._n]
-            self._pts = grown
-        self._pts[self._n] = x
+        if self._n == self._cols.shape[1]:
+            grown = np.empty((self.dim, 2 * self._n))
+            grown[:, : self._n] = self._cols[:, : self._n]
+            self._cols = grown
+        self._cols[:, self._n] = x
         self._n += 1
         return self._n - 1
+
+    def _scan(self, x: np.ndarray, start: int = 0) -> np.ndarray:
+        return self.space.column_distances(x, self._cols[:, start:self._n])
 
     def nearest(self, x: np.ndarray) -> tuple[int, float]:
         if not self._n:
             raise EmptyIndexError("nearest() on an empty index: add a point first")
-        d = self.space.distances(x, self.points)
+        d = self._scan(x)
         i = int(d.argmin())
         return i, float(d[i])
 
     def within(self, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
-        d = self.space.distances(x, self.points)
+        d = self._scan(x)
         idx = (d <= r).nonzero()[0]
         return idx, d[idx]
 
@@ -449,7 +452,7 @@ class LinearLookahead:
         n = len(self._index)
         if n == self._n0:
             return int(self._idx[j])
-        d = self._index.space.distances(self.queries[j], self._index.points[self._n0:n])
+        d = self._index._scan(self.queries[j], self._n0)
         m = int(d.argmin())
         return self._n0 + m if d[m] < self._d[j] else int(self._idx[j])
 

@@ -73,6 +73,11 @@ class StateSpace(ABC):
     def interpolate(self, a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
         """States at fractions ``t`` (shape (n,)) of the motion ``a -> b``: (n, d)."""
 
+    def column_distances(self, x: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Distances from one state ``x`` to the states stored column-wise in ``cols`` (d, n): an
+        index's scan, where a column per coordinate runs several times faster than rows."""
+        return self.distances(x, cols.T)
+
     def normalise(self, x: np.ndarray) -> np.ndarray:
         """States in their canonical form (angles wrapped); a copy."""
         return np.array(x, dtype=float)
@@ -159,6 +164,15 @@ class SE2(StateSpace):
             turn %= TWO_PI
         turn = np.minimum(turn, TWO_PI - turn)
         return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + self.heading_weight * turn
+
+    def column_distances(self, x: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        px, py, ph = x.tolist()
+        dx, dy = cols[0] - px, cols[1] - py
+        turn = np.abs(cols[2] - ph)
+        if turn.size and turn.max() > TWO_PI:
+            turn %= TWO_PI
+        turn = np.minimum(turn, TWO_PI - turn)
+        return np.sqrt(dx * dx + dy * dy) + self.heading_weight * turn
 
     def _along(self, a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Rows ``a + t (b - a)`` with the heading turned along the shorter arc (t: (n, 1))."""

@@ -1,0 +1,151 @@
+"""Planning a body that turns: RRT* in SE(2) grows the tree a plain reference grows, its paths
+pass an independent dense sweep, and a disc footprint is still the point planner exactly."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from shapely.geometry import box
+
+import derrt
+from derrt.exceptions import InvalidInputError
+from derrt.spaces import SE2
+
+from .helpers import assert_tree_consistent, random_problem, sweep_clear
+from .reference_rrtstar import reference_se2_rrtstar
+
+ROBOT = derrt.Footprint([[0.3, 0.2], [0.3, -0.2], [-0.3, -0.2], [-0.3, 0.2]])
+
+
+def door_world(door: float = 0.7) -> derrt.World:
+    """Two rooms of 3 x 4 m with a 0.2 m wall between them and a door of ``door`` m."""
+    lo, hi = 2.0 - door / 2, 2.0 + door / 2
+    return derrt.World([(0.0, 6.0), (0.0, 4.0)], [box(2.9, 0.0, 3.1, lo), box(2.9, hi, 3.1, 4.0)])
+
+
+def door_problem(door: float = 0.7, **kw) -> derrt.Problem:
+    return derrt.Problem(door_world(door), start=(1.0, 1.0, math.pi / 2), goal=(5.0, 3.0, 0.0),
+                         goal_radius=0.2, footprint=ROBOT, **kw)
+
+
+def se2_costs(path: np.ndarray) -> float:
+    return float(SE2([0, 0], [1, 1]).distances(path[:-1], path[1:]).sum())
+
+
+def test_a_body_turns_through_a_door_it_cannot_pass_sideways():
+    problem = door_problem()
+    result = derrt.plan(problem, max_samples=2500, seed=2, step_size=1.0)
+    assert result.solved and result.path.shape[1] == 3
+    path = result.path
+    np.testing.assert_array_equal(path[0], problem.start)
+    assert problem.in_goal(path[-1]) and abs(path[-1, 2] - problem.goal[2]) <= problem.heading_tolerance
+    assert np.all((path[:, 2] >= -math.pi) & (path[:, 2] < math.pi))
+    assert result.cost == pytest.approx(se2_costs(path), rel=1e-12)
+    assert sweep_clear(problem, path)
+    # it crossed the wall (through the door: the sweep above is clear)
+    crossing = np.flatnonzero((path[:-1, 0] < 3.0) & (path[1:, 0] >= 3.0))
+    assert crossing.size
+    # and the tree is one: costs are root-path lengths in SE(2)'s metric
+    tree = result.tree
+    child = np.arange(1, len(tree))
+    edge = SE2([0, 0], [1, 1]).distances(tree.nodes[tree.parents[child]], tree.nodes[child])
+    np.testing.assert_allclose(tree.costs[child], tree.costs[tree.parents[child]] + edge, atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_tree_is_the_plain_reference_ones(seed):
+    problem = door_problem(1.0)
+    result = derrt.plan(problem, max_samples=300, seed=seed, step_size=1.2)
+    nodes, parents, costs = reference_se2_rrtstar(problem, 300, 1.2, seed)
+    assert len(result.tree) == len(nodes) > 50
+    np.testing.assert_allclose(result.tree.nodes, nodes, atol=1e-9)
+    np.testing.assert_array_equal(result.tree.parents, parents)
+    np.testing.assert_allclose(result.tree.costs, costs, atol=1e-9)
+
+
+@given(seed=st.integers(0, 1000))
+def test_a_disc_footprint_is_the_robot_radius_tree_for_tree(seed):
+    problem = random_problem(seed, robot_radius=0.5)
+    disc = derrt.Problem(problem.world, problem.start, problem.goal, goal_radius=problem.goal_radius,
+                         footprint=derrt.Footprint.disc(0.5))
+    a = derrt.plan(problem, max_samples=200, seed=seed)
+    b = derrt.plan(disc, max_samples=200, seed=seed)
+    assert disc.dim == 2 and not disc.turns and disc.robot_radius == 0.5
+    for x, y in ((a.tree.nodes, b.tree.nodes), (a.tree.parents, b.tree.parents), (a.tree.costs, b.tree.costs)):
+        np.testing.assert_array_equal(x, y)
+    assert_tree_consistent(disc, b.tree)
+
+
+def test_a_body_that_does_not_fit_is_a_status_naming_the_end():
+    world = derrt.World([(0.0, 6.0), (0.0, 4.0)], [box(0.0, 0.0, 6.0, 0.9)])
+    start_hits = derrt.Problem(world, (1.0, 1.0, math.pi / 2), (5.0, 3.0, 0.0), footprint=ROBOT)
+    assert derrt.plan(start_hits, max_samples=10, seed=0).status is derrt.Status.INVALID_START
+    goal_hits = derrt.Problem(world, (5.0, 3.0, 0.0), (1.0, 1.0, math.pi / 2), goal_radius=0.05,
+                              heading_tolerance=0.01, footprint=ROBOT)
+    assert derrt.plan(goal_hits, max_samples=10, seed=0).status is derrt.Status.INVALID_GOAL
+    # turned, the same body fits where the goal is: some pose of the goal region is free
+    turned = derrt.Problem(world, (5.0, 3.0, 0.0), (1.0, 1.25, 0.0), goal_radius=0.05, footprint=ROBOT)
+    assert derrt.plan(turned, max_samples=10, seed=0).status is not derrt.Status.INVALID_GOAL
+
+
+def test_the_goal_region_is_a_position_disc_and_a_heading_interval():
+    problem = door_problem(heading_tolerance=0.1)
+    g = problem.goal
+    inside = [g + [0.19, 0.0, 0.0], g + [0.0, 0.0, 0.099], g + [0.1, 0.1, -0.099], g + [0, 0, 2 * math.pi]]
+    outside = [g + [0.21, 0.0, 0.0], g + [0.0, 0.0, 0.101], g + [0.0, 0.0, math.pi]]
+    assert problem.in_goal(np.array(inside)).all() and not problem.in_goal(np.array(outside)).any()
+    for x in inside:
+        assert problem.goal_gap_sq(x) <= problem.goal_radius_sq
+    for x in outside:
+        assert problem.goal_gap_sq(x) > problem.goal_radius_sq
+
+
+def test_headings_are_wrapped_and_the_problem_round_trips():
+    problem = derrt.Problem(door_world(), (1.0, 1.0, 3 * math.pi), (5.0, 3.0, -math.pi), footprint=ROBOT)
+    assert problem.start[2] == pytest.approx(-math.pi) and problem.goal[2] == pytest.approx(-math.pi)
+    again = derrt.Problem.from_dict(problem.to_dict())
+    np.testing.assert_array_equal(again.start, problem.start)
+    assert again.footprint == problem.footprint and again.heading_tolerance == problem.heading_tolerance
+    assert "footprint=" in repr(problem)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"start": (1.0, 1.0)}, "pose \\(x, y, heading\\)"),
+    ({"goal": (5.0, 3.0, 0.0, 1.0)}, "pose \\(x, y, heading\\)"),
+    ({"robot_radius": 0.3}, "not both"),
+    ({"heading_tolerance": -0.1}, "heading_tolerance"),
+    ({"start": (7.0, 1.0, 0.0)}, "outside the world bounds"),
+])
+def test_bad_poses_and_bodies_are_named(kwargs, match):
+    args = {"start": (1.0, 1.0, 0.0), "goal": (5.0, 3.0, 0.0), "footprint": ROBOT, **kwargs}
+    with pytest.raises(InvalidInputError, match=match):
+        derrt.Problem(door_world(), **args)
+
+
+def test_a_heading_needs_a_body_that_turns():
+    with pytest.raises(InvalidInputError, match="no heading"):
+        derrt.Problem(door_world(), (1.0, 1.0), (5.0, 3.0), heading_tolerance=0.2)
+    with pytest.raises(InvalidInputError, match="shape \\(2,\\)"):
+        derrt.Problem(door_world(), (1.0, 1.0, 0.0), (5.0, 3.0, 0.0), footprint=derrt.Footprint.disc(0.2))
+
+
+def test_what_does_not_plan_in_se2_says_so():
+    problem = door_problem()
+    with pytest.raises(InvalidInputError, match="SE\\(2\\)"):
+        derrt.plan(problem, informed=True, max_samples=10)
+    with pytest.raises(InvalidInputError, match="GEOS"):
+        derrt.plan(problem, collision="grid", max_samples=10)
+    with pytest.raises(InvalidInputError, match="dimension 3"):
+        derrt.plan(problem, steer=derrt.CueSteer(), max_samples=10)
+
+
+def test_a_default_step_counts_turning():
+    problem = door_problem()
+    space = problem.space
+    assert space.extent == pytest.approx(math.hypot(6.0, 4.0) + 0.5 * math.pi)
+    result = derrt.plan(problem, max_samples=64, seed=0)
+    tree = result.tree
+    edges = space.distances(tree.nodes[tree.parents[1:]], tree.nodes[1:])
+    assert edges.max() <= 0.2 * space.extent * (1 + 1e-9)
