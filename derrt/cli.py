@@ -28,7 +28,7 @@ from .envs.splits import SPLITS
 from .exceptions import DerrtError, InvalidInputError
 from .maps import SAMPLE_FILES, SAMPLE_MAPS, SUFFIXES, read_map, read_world_file, sample_maps
 from .models.training import RECIPES, shipped_path
-from .problem import GOAL_FRACTION, Problem, Status
+from .problem import GOAL_FRACTION, HEADING_TOLERANCE, Problem, Status
 from .rrtstar import plan
 from .world import World
 
@@ -89,10 +89,18 @@ def _parser() -> argparse.ArgumentParser:
                    help=f"a demo world ({', '.join(sorted(DEMOS))}), a generated instance ENV:SPLIT:SEED "
                         f"(ENV one of {', '.join(sorted(ENVS))}; e.g. narrow_passage:test:3), a JSON world file "
                         f"or a map file ({', '.join(MAP_SUFFIXES)}; give --start and --goal)")
-    p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), default=None,
-                   help="the start (required for a map file; overrides a world's own)")
-    p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), default=None,
-                   help="the goal (required for a map file; overrides a world's own)")
+    p.add_argument("--start", type=float, nargs="+", metavar=("X", "Y [YAW]"), default=None,
+                   help="the start (required for a map file; overrides a world's own); with --footprint a "
+                        "pose X Y YAW (radians)")
+    p.add_argument("--goal", type=float, nargs="+", metavar=("X", "Y [YAW]"), default=None,
+                   help="the goal (required for a map file; overrides a world's own); with --footprint a "
+                        "pose X Y YAW (radians)")
+    p.add_argument("--footprint", default=None, metavar="[[X,Y],...]",
+                   help="the robot's body as nav2 writes it: a polygon in the robot's frame (metres, x "
+                        "forward), e.g. \"[[0.3,0.2],[0.3,-0.2],[-0.3,-0.2],[-0.3,0.2]]\"; plans in SE(2)")
+    p.add_argument("--heading-tolerance", type=float, default=None, metavar="RADIANS",
+                   help=f"how far the goal's heading may be missed, with --footprint (default "
+                        f"{HEADING_TOLERANCE:.3f}, 15 degrees)")
     p.add_argument("--goal-radius", type=float, default=None,
                    help=f"radius of the goal region (default: the world's own, else "
                         f"{GOAL_FRACTION * 100:g}%% of the map's diagonal)")
@@ -219,9 +227,15 @@ def _check_plan_flags(args: argparse.Namespace) -> None:
     _check("--resolution", args.resolution, 0, strict=True)
     _check("--k", args.k, 1)
     _check("--classic-weight", args.classic_weight, 0, 1)
+    _check("--heading-tolerance", args.heading_tolerance, 0, strict=True)
     for flag in ("start", "goal", "origin"):
         for v in getattr(args, flag) or ():
             _check(f"--{flag}", v)
+    for flag in ("start", "goal"):
+        given = getattr(args, flag)
+        if given is not None and len(given) not in (2, 3):
+            raise InvalidInputError(f"--{flag} takes X Y, or a pose X Y YAW with --footprint; got {len(given)} "
+                                    "numbers")
     if args.out:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -308,6 +322,12 @@ def _in_collision(problem: Problem, status: Status, backend: str) -> str:
 
     which, point = ("start", problem.start) if status is Status.INVALID_START else ("goal", problem.goal)
     where = ", ".join(f"{v:g}" for v in point)
+    if problem.turns:
+        region = "" if which == "start" else (f" (nor anywhere within {problem.goal_radius:g} of it, turned by up "
+                                              f"to {problem.heading_tolerance:g} rad)")
+        return (f"the footprint does not fit at the {which} pose ({where}){region}: it meets an obstacle, or "
+                f"comes within its margin {problem.footprint.margin:g}; move or turn it (--{which} X Y YAW)"
+                + ("" if which == "start" else ", or grow --goal-radius / --heading-tolerance"))
     # the goal is its ball: it is invalid only when no state in the ball is free
     ball = "" if which == "start" else f" and so is all of its ball (radius {problem.goal_radius:g})"
     grow = "" if which == "start" else " or grow --goal-radius"
@@ -382,9 +402,14 @@ def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
     elif args.resolution is not None or args.origin is not None:
         raise InvalidInputError(f"--resolution and --origin apply to map files ({', '.join(MAP_SUFFIXES)})")
     changes = {"start": args.start, "goal": args.goal, "goal_radius": args.goal_radius,
-               "robot_radius": args.robot_radius}
+               "robot_radius": args.robot_radius, "footprint": args.footprint,
+               "heading_tolerance": args.heading_tolerance}
     if any(v is not None for v in changes.values()):
         kept = {k: getattr(problem, k) if v is None else v for k, v in changes.items()}
+        if args.footprint is None and not problem.turns:   # a disc lives on as robot_radius
+            kept["footprint"] = None
+        elif args.footprint is not None and args.robot_radius is None:   # the body replaces the world's disc
+            kept["robot_radius"] = 0.0
         problem = _problem(problem.world, kept.pop("start"), kept.pop("goal"), **kept,
                            landmarks=problem.landmarks, agents=problem.agents)
     return problem, step
@@ -392,7 +417,8 @@ def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
 
 #: The flag that sets each of Problem's arguments.
 PROBLEM_FLAGS = {"start": "--start", "goal": "--goal", "goal_radius": "--goal-radius",
-                 "robot_radius": "--robot-radius"}
+                 "robot_radius": "--robot-radius", "footprint": "--footprint",
+                 "heading_tolerance": "--heading-tolerance"}
 
 
 def _problem(world: World, start, goal, **kwargs) -> Problem:

@@ -47,10 +47,10 @@ class Footprint:
         try:
             arr = np.asarray(points, dtype=float)
         except (TypeError, ValueError):
-            raise InvalidTypeError(f"a footprint is a list of [x, y] vertices in the robot's frame, "
+            raise InvalidTypeError(f"footprint must be a list of [x, y] vertices in the robot's frame, "
                                    f"got {points!r}") from None
         if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 3:
-            raise InvalidInputError(f"a footprint needs at least 3 [x, y] vertices, got shape {arr.shape} "
+            raise InvalidInputError(f"footprint needs at least 3 [x, y] vertices, got shape {arr.shape} "
                                     f"from {points!r}")
         if not np.isfinite(arr).all():
             raise InvalidInputError(f"footprint vertices must be finite, got {arr.tolist()}")

@@ -44,8 +44,8 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"problem must be a derrt.Problem, got {type(problem).__name__}")
     _validate.flag("show_tree", show_tree)
-    if problem.dim != 2:
-        raise InvalidInputError(f"plot draws 2D problems; this one has dim {problem.dim}")
+    if problem.dim != 2 and not problem.turns:
+        raise InvalidInputError(f"plot draws 2D problems and bodies in SE(2); this one has dim {problem.dim}")
     own = ax is None
     if own:
         fig = new_figure(problem)
@@ -57,7 +57,8 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
         t = result.tree
         if show_tree and len(t) > 1:
             child = np.flatnonzero(t.parents >= 0)
-            segs = np.stack([t.nodes[t.parents[child]], t.nodes[child]], axis=1)
+            xy = t.nodes[:, :2]
+            segs = np.stack([xy[t.parents[child]], xy[child]], axis=1)
             ax.add_collection(LineCollection(segs, colors=TREE_COLOR, linewidths=0.4, alpha=0.6, zorder=2))
         if len(result.path):
             style = "-" if result.solved else "--"
@@ -65,6 +66,8 @@ def plot(result: PlanResult | None, problem: Problem, path: str | FilePath | Non
             # thinner than a narrow passage where it can be, a little see-through where it cannot
             ax.plot(result.path[:, 0], result.path[:, 1], style, color=PATH_COLOR, lw=1.4, alpha=0.9, zorder=3,
                     label=f"path ({result.status.value}{detail})")
+            if problem.turns:
+                draw_bodies(ax, problem, along(problem, result.path), color=PATH_COLOR, alpha=0.5)
         ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
         if title is None:
             s = result.stats
@@ -100,9 +103,35 @@ def draw_world(ax, problem: Problem) -> None:
         outline = _polygon_path(poly)
         ax.add_patch(PathPatch(outline, facecolor=OBSTACLE_COLOR, edgecolor="none", zorder=1))
         ax.add_patch(PathPatch(outline, facecolor="none", edgecolor=OUTLINE_COLOR, lw=0.6, zorder=4))
-    ax.add_patch(Circle(problem.goal, max(problem.goal_radius, 0.3), color="#2ca02c", alpha=0.35, zorder=1.5))
-    ax.plot(*problem.start, "o", color="#1f77b4", ms=7, label="start", zorder=5)
-    ax.plot(*problem.goal, "*", color="#2ca02c", ms=11, label="goal", zorder=5)
+    # the goal region at least 1% of the map across, so a tiny one still shows
+    shown = max(problem.goal_radius, 0.005 * w.diagonal) if problem.turns else max(problem.goal_radius, 0.3)
+    ax.add_patch(Circle(problem.goal[:2], shown, color="#2ca02c", alpha=0.35, zorder=1.5))
+    ax.plot(*problem.start[:2], "o", color="#1f77b4", ms=7, label="start", zorder=5)
+    ax.plot(*problem.goal[:2], "*", color="#2ca02c", ms=11, label="goal", zorder=5)
+    if problem.turns:
+        draw_bodies(ax, problem, problem.start[None], color="#1f77b4", alpha=0.9)
+        draw_bodies(ax, problem, problem.goal[None], color="#2ca02c", alpha=0.9)
+
+
+def along(problem: Problem, path: np.ndarray) -> np.ndarray:
+    """Poses along a path in SE(2), about one body radius of travel apart (each vertex too)."""
+    space, radius = problem.space, max(problem.footprint.radius, 1e-9)
+    poses = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(int(np.ceil(space.distance(a, b) / radius)), 1)
+        poses.append(space.interpolate(a, b, np.arange(1, n + 1) / n))
+    return np.concatenate(poses)
+
+
+def draw_bodies(ax, problem: Problem, poses: np.ndarray, *, color: str, alpha: float) -> None:
+    """The footprint's outline at each pose, with a tick from its reference point to its front."""
+    rings = problem.footprint.placed(poses)
+    closed = np.concatenate([rings, rings[:, :1]], axis=1)
+    ax.add_collection(LineCollection(closed, colors=color, linewidths=0.7, alpha=alpha, zorder=3.5))
+    front = problem.footprint.points[:, 0].max()
+    tip = poses[:, :2] + front * np.column_stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+    ax.add_collection(LineCollection(np.stack([poses[:, :2], tip], axis=1), colors=color, linewidths=0.7,
+                                     alpha=alpha, zorder=3.5))
 
 
 def _polygon_path(poly) -> MplPath:
