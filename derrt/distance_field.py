@@ -95,6 +95,8 @@ def distance_field(problem: Problem, lookahead: float) -> DistanceField:
     units on, computed once per world and kept there (see the module docstring)."""
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"a distance field is computed for a derrt.Problem, got {problem!r}")
+    if problem.turns:   # a body: the way for its reference point, kept as far from walls as the body must be
+        problem = _positions(problem)
     if problem.dim != 2:
         raise InvalidInputError(f"a distance field needs a 2-D problem, this one has dimension {problem.dim}")
     lookahead = _validate.real("lookahead", lookahead, minimum=0.0, strict=True)
@@ -108,6 +110,16 @@ def distance_field(problem: Problem, lookahead: float) -> DistanceField:
         if field.reaches(problem.start):
             break
     return field
+
+
+def _positions(problem: Problem) -> Problem:
+    """A body's problem for its reference point: a disc of the radius that every heading keeps
+    clear (the distance from the reference point to the footprint's outline, plus its margin).
+    Where that disc does not fit, no pose does; where it does, some may: the field is the
+    body's way when it is narrow only where the body can turn to fit."""
+    fp = problem.footprint
+    return Problem(problem.world, problem.start[:2], problem.goal[:2], goal_radius=problem.goal_radius,
+                   robot_radius=fp.inner_radius + fp.margin)
 
 
 def _compute(problem: Problem, lookahead: float, factor: int) -> DistanceField:

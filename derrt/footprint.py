@@ -82,6 +82,15 @@ class Footprint:
         return _validate.real("margin", margin, minimum=0.0, strict=True)
 
     @property
+    def inner_radius(self) -> float:
+        """The largest disc about the reference point inside the body (0 if the point is outside
+        it): every heading keeps this much of the body around the reference point."""
+        if self.is_disc:
+            return self.radius
+        origin = shapely.Point(0.0, 0.0)
+        return float(self.polygon.exterior.distance(origin)) if self.polygon.contains(origin) else 0.0
+
+    @property
     def is_disc(self) -> bool:
         return self.points is None
 

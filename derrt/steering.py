@@ -32,7 +32,7 @@ from .seam import (
     default_steering,
     is_sequence_model,
 )
-from .spaces import RealVector, steer_point, steer_points
+from .spaces import RealVector, steer_point, steer_points, wrap_angle
 
 if TYPE_CHECKING:
     from .tree import SearchTree
@@ -190,8 +190,9 @@ class CueSteer(Steer):
     def bind(self, tree: SearchTree, step_size: float, rng: np.random.Generator, problem=None) -> None:
         from .distance_field import distance_field
 
-        _check_planar(problem, "CueSteer follows the problem's distance field",
-                      "CueSteer follows a 2-D distance field", "plan it with the classic steer")
+        if not (isinstance(problem, Problem) and problem.turns):   # a body in SE(2) follows the field too
+            _check_planar(problem, "CueSteer follows the problem's distance field",
+                          "CueSteer follows a 2-D distance field", "plan it with the classic steer")
         super().bind(tree, step_size, rng, problem)
         t0 = time.perf_counter()
         self.field = distance_field(problem, self.lookahead * step_size)
@@ -209,17 +210,22 @@ class CueSteer(Steer):
     def _steps(self, x_near: np.ndarray, x_rand: np.ndarray, j: slice) -> tuple[np.ndarray, np.ndarray]:
         """Rows of proposals from ``x_near`` (m, 2) with the draws ``j`` of the current chunk,
         and which of them are pulled along the field."""
-        out = steer_points(x_near, x_rand, self.step_size)
+        out = self.space.steer_points(x_near, x_rand, self.step_size)
         pulled = self._pull[j].copy()
         if not pulled.any():
             return out, pulled
         rows = pulled.nonzero()[0]
-        way = self.field.way(x_near[rows]) - x_near[rows]
+        xy = x_near[rows, :2]
+        way = self.field.way(xy) - xy
         length = np.hypot(way[:, 0], way[:, 1])
         with np.errstate(invalid="ignore", divide="ignore"):      # NaN: no way; 0: at the way point
             direction = way / length[:, None] + self._turn[j][rows]
             norm = np.hypot(direction[:, 0], direction[:, 1])
-            target = x_near[rows] + direction * (np.minimum(length, self.step_size) / norm)[:, None]
+            move = direction * (np.minimum(length, self.step_size) / norm)[:, None]
+            if x_near.shape[1] == 3:   # a body: its long axis along the way, then the step in SE(2)
+                target = self.space.steer_points(x_near[rows], _facing(x_near[rows], xy + move), self.step_size)
+            else:
+                target = x_near[rows] + move
         # no way here (NaN), already at the way point, or (frontier) into a reached cell: classic
         ok = np.isfinite(target).all(axis=1) & (length > 0.0)
         if self.frontier:
@@ -258,6 +264,16 @@ class CueSteer(Steer):
     def node_added(self, tree: SearchTree, i: int) -> None:
         if self.frontier:
             self.reached[self.field.cells(tree.nodes[i])] = True
+
+
+def _facing(poses: np.ndarray, to: np.ndarray) -> np.ndarray:
+    """Poses at positions ``to``, each heading along the way from ``poses`` there, forwards or
+    backwards, whichever turns less (the body's x axis along the way: what passes a door)."""
+    d = to - poses[:, :2]
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    back = np.abs(wrap_angle(heading - poses[:, 2])) > 0.5 * math.pi
+    heading[back] += math.pi
+    return np.column_stack([to, wrap_angle(heading)])
 
 
 class ModelSteer(Steer):
@@ -834,6 +850,10 @@ def _check_problem(model: object, problem: Problem) -> None:
     at another cell size than the raster the model watches (its steps would be learnt in
     other units)."""
     name = type(model).__name__
+    if isinstance(problem, Problem) and problem.turns:
+        raise InvalidInputError(f"{name} steers a point in the plane (2-D candidates and observations), and this "
+                                "problem's polygon footprint plans in SE(2): plan it without a model, or with "
+                                "steer=derrt.CueSteer(), which follows the way to the goal in SE(2)")
     _check_planar(problem, f"{name} steers from the problem it plans (its observer reads the world)",
                   f"{name} steers in the plane (2-D candidates and observations)", "plan it without a model")
     observer, world = model.observer, problem.world

@@ -137,8 +137,42 @@ def test_what_does_not_plan_in_se2_says_so():
         derrt.plan(problem, informed=True, max_samples=10)
     with pytest.raises(InvalidInputError, match="GEOS"):
         derrt.plan(problem, collision="grid", max_samples=10)
-    with pytest.raises(InvalidInputError, match="dimension 3"):
-        derrt.plan(problem, steer=derrt.CueSteer(), max_samples=10)
+    with pytest.raises(InvalidInputError, match="SE\\(2\\): plan it without a model, or with steer="):
+        derrt.plan(problem, model=derrt.models.pretrained("bug_trap_gru"), max_samples=10)
+
+
+def test_the_cue_without_pull_is_rrtstar_and_batched_is_one_by_one():
+    problem = door_problem(0.5)
+    plain = derrt.plan(problem, max_samples=400, seed=3, step_size=1.0)
+    still = derrt.plan(problem, max_samples=400, seed=3, step_size=1.0, steer=derrt.CueSteer(pull=0.0))
+    np.testing.assert_array_equal(plain.tree.nodes, still.tree.nodes)
+
+    class OneByOne(derrt.CueSteer):
+        batches = False
+
+    batched = derrt.plan(problem, max_samples=400, seed=4, step_size=1.0, steer=derrt.CueSteer())
+    single = derrt.plan(problem, max_samples=400, seed=4, step_size=1.0, steer=OneByOne())
+    np.testing.assert_array_equal(batched.tree.nodes, single.tree.nodes)
+    np.testing.assert_array_equal(batched.tree.parents, single.tree.parents)
+    assert sweep_clear(problem, batched.path)
+
+
+def test_a_pulled_step_turns_the_body_along_the_way_the_shorter_way():
+    from derrt.steering import _facing
+
+    poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [0.0, 0.0, 1.4]])
+    to = np.array([[1.0, 1.0], [1.0, 1.0], [0.0, 1.0]])
+    np.testing.assert_allclose(_facing(poses, to)[:, 2], [math.pi / 4, math.pi / 4 - math.pi, math.pi / 2])
+    np.testing.assert_array_equal(_facing(poses, to)[:, :2], to)
+
+
+def test_the_field_of_a_body_keeps_its_inner_radius_clear():
+    from derrt.distance_field import distance_field
+
+    assert ROBOT.inner_radius == pytest.approx(0.2)
+    wide, narrow = door_problem(0.5), door_problem(0.38)   # the disc of 0.2 + margin fits through 0.5, not 0.38
+    assert distance_field(wide, 1.0).reaches(wide.start[:2])
+    assert not distance_field(narrow, 1.0).reaches(narrow.start[:2])
 
 
 def test_a_default_step_counts_turning():
