@@ -6,6 +6,7 @@ planner settings the scenario is meant to be run with.
 
 from .bug_trap import bug_trap
 from .demo import DEMOS, demo
+from .floors import floor
 from .narrow_passage import narrow_passage
 from .occupancy import occupancy_map
 from .roundabout import Roundabout, roundabout
@@ -20,7 +21,7 @@ def roundabout_instance(split: str, seed: int, n_agents: int = 4) -> Roundabout:
 #: Instance generators ``(split, seed) -> Scenario`` by name (the roundabout's scenario
 #: is a :class:`Roundabout`: its agents move, see :func:`derrt.agents.simulate`).
 ENVS = {"narrow_passage": narrow_passage, "bug_trap": bug_trap, "roundabout": roundabout_instance,
-        "occupancy": occupancy_map}
+        "occupancy": occupancy_map, "floor": floor}
 
-__all__ = ["DEMOS", "ENVS", "Roundabout", "Scenario", "bug_trap", "demo", "narrow_passage", "occupancy_map",
-           "roundabout", "roundabout_instance"]
+__all__ = ["DEMOS", "ENVS", "Roundabout", "Scenario", "bug_trap", "demo", "floor", "narrow_passage",
+           "occupancy_map", "roundabout", "roundabout_instance"]
