@@ -19,6 +19,7 @@ from .exceptions import DerrtError, InvalidInputError, InvalidTypeError, NotFitt
 from .footprint import Footprint
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .rrtstar import plan
+from .simplify import simplify_path
 from .steering import CueSteer, ModelSteer, Steer
 from .traces import TraceSet, collect_traces
 from .tree import TreeSnapshot
@@ -69,6 +70,7 @@ __all__ = [
     "collision",
     "envs",
     "plan",
+    "simplify_path",
     "simulate",
     "__version__",
 ]

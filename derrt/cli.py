@@ -138,6 +138,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="collision backend (default auto: the grid's cells for a point robot on a map, else GEOS)")
     p.add_argument("--informed", action="store_true",
                    help="Informed RRT*: once a path exists, sample only where it can be improved")
+    p.add_argument("--no-simplify", dest="simplify", action="store_false",
+                   help="keep the path as the tree has it (default: shortcut and smooth it, every new motion "
+                        "re-checked, and print and draw that path beside the tree)")
     p.add_argument("--out", default=None,
                    help="write a picture of the tree and path here (.png, or .svg, .pdf, ...; its folder "
                         "must exist)")
@@ -300,6 +303,11 @@ def _plan(args: argparse.Namespace) -> int:
           + (f" field_time={s.field_time_s:.3f}s" if s.field_time_s else ""), flush=True)
     if result.status in (Status.INVALID_START, Status.INVALID_GOAL):
         raise InvalidInputError(_in_collision(problem, result.status, args.collision))
+    if args.simplify and result.solved and len(result.path) > 2:
+        t0, states = time.perf_counter(), len(result.path)
+        result = result.simplified(seed=args.seed)
+        print(f"simplified_cost={result.cost:.3f} simplified_states={len(result.path)} tree_path_states={states} "
+              f"simplify_time={time.perf_counter() - t0:.3f}s", flush=True)
     if args.out:
         from .viz import plot
 

@@ -269,7 +269,19 @@ class PlanResult:
     stats: Stats
     tree: TreeSnapshot
     goal_distance: float = field(default=float("inf"))  # from the path's end to the goal centre
+    #: What :meth:`simplified` calls (set by :func:`derrt.plan`: the problem, its space and checker).
+    simplifier: object = field(default=None, repr=False, compare=False)
 
     @property
     def solved(self) -> bool:
         return self.status is Status.EXACT
+
+    def simplified(self, **options) -> PlanResult:
+        """This result with its path shortcut and smoothed (:func:`derrt.simplify.simplify_path`,
+        every new motion re-checked by the plan's collision checker) and its cost that path's;
+        the tree and the counters are the plan's. ``options`` go to ``simplify_path``
+        (``seed``, ``max_steps``, ``smooth``, ``time_limit``)."""
+        if self.simplifier is None:
+            raise InvalidInputError("this result does not know the problem it was planned for (it was not made by "
+                                    "derrt.plan): use derrt.simplify_path(path, problem.space, checker)")
+        return self.simplifier(self, **options)

@@ -26,6 +26,7 @@ from .footprint_checker import FootprintChecker
 from .informed import InformedSampler
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .seam import check_mode
+from .simplify import simplify_path
 from .steering import SAMPLE_CHUNK, ModelSteer, Steer
 from .tree import SearchTree
 from .world import World
@@ -215,6 +216,7 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         raise InvalidInputError(f"the checker checks states of dim {checker.state_dim}, the problem's have dim "
                                 f"{problem.dim}")
     cells = ModelCells.of(steer, problem) if checker is None else None
+    original = problem
     step = config.step_size
     if cells is not None:   # a grid map drawn in other units than the model's raster: plan in its cells
         problem, step = cells.problem, None if step is None else step * cells.scale
@@ -228,7 +230,33 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         if checker is None:
             checker = _checker_for(problem, collision)
         result = RRTStar(problem, checker, steer, step, config, on_progress).solve(started)
-    return result if cells is None else cells.back(result)
+    if cells is not None:   # simplified in the map's own units, by a checker of the map's own
+        return replace(cells.back(result), simplifier=Simplifier(original, None, collision))
+    return replace(result, simplifier=Simplifier(problem, checker, collision))
+
+
+class Simplifier:
+    """``PlanResult.simplified``: the problem's space and checker, kept with the result. A built-in
+    checker stays behind when the result is pickled (an FCL scene does not travel) and is built
+    anew on first use."""
+
+    def __init__(self, problem: Problem, checker: CollisionChecker | None, backend: str) -> None:
+        self.problem, self.checker, self.backend = problem, checker, backend
+        self.builtin = checker is None or type(checker).__module__ in (CollisionChecker.__module__,
+                                                                       FootprintChecker.__module__)
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "checker": None if self.builtin else self.checker}
+
+    def __call__(self, result: PlanResult, **options) -> PlanResult:
+        if len(result.path) < 3:
+            return result
+        if self.checker is None:
+            self.checker = _checker_for(self.problem, self.backend)
+        space = self.problem.space
+        path = simplify_path(result.path, space, self.checker, **options)
+        cost = float(space.distances(path[:-1], path[1:]).sum()) if result.solved else result.cost
+        return replace(result, path=path, cost=cost)
 
 
 def _checker_for(problem: Problem, backend: str) -> CollisionChecker:

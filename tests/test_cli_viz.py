@@ -47,11 +47,13 @@ def test_cli_plans_a_demo_world_and_draws_the_path_over_free_space_and_the_obsta
     img = np.asarray(Image.open(out).convert("RGB"))
     scenario = demo("channel")
     problem = scenario.problem
-    result = derrt.plan(problem, max_samples=1500, seed=2, step_size=scenario.step_size)   # the same run
-    assert f"cost={result.cost:.3f}" in run.stdout
+    planned = derrt.plan(problem, max_samples=1500, seed=2, step_size=scenario.step_size)   # the same run
+    assert f"status=EXACT cost={planned.cost:.3f}" in run.stdout
+    result = planned.simplified(seed=2)   # what the command draws: the path simplified
+    assert f"simplified_cost={result.cost:.3f}" in run.stdout and result.cost <= planned.cost
     fig = derrt.viz.plot(result, problem)
     # the path: points along its edges, away from the start and goal markers, are in the path's colour
-    along = np.concatenate([a + np.linspace(0, 1, 12)[:, None] * (b - a)
+    along = np.concatenate([a + np.linspace(0, 1, 40)[:, None] * (b - a)
                             for a, b in zip(result.path[:-1], result.path[1:])])
     keep = (np.linalg.norm(along - problem.start, axis=1) > 2) & (np.linalg.norm(along - problem.goal, axis=1) > 3)
     keep &= outside_legend(fig, along)
