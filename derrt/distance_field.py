@@ -95,18 +95,20 @@ def distance_field(problem: Problem, lookahead: float) -> DistanceField:
     units on, computed once per world and kept there (see the module docstring)."""
     if not isinstance(problem, Problem):
         raise InvalidTypeError(f"a distance field is computed for a derrt.Problem, got {problem!r}")
-    if problem.turns:   # a body: the way for its reference point, kept as far from walls as the body must be
+    body = problem.turns
+    if body:   # a body: the way for its reference point, kept as far from walls as the body must be
         problem = _positions(problem)
     if problem.dim != 2:
         raise InvalidInputError(f"a distance field needs a 2-D problem, this one has dimension {problem.dim}")
     lookahead = _validate.real("lookahead", lookahead, minimum=0.0, strict=True)
     world = problem.world
     key = (tuple(problem.goal.tolist()), float(problem.goal_radius), float(problem.robot_radius), lookahead)
-    factors = (2, 1) if world.grid is not None and max(world.grid.shape) > PAIR_ABOVE else (1,)
+    # (a body's doors leave it a few centimetres: its field keeps the grid's own cells)
+    factors = (2, 1) if world.grid is not None and max(world.grid.shape) > PAIR_ABOVE and not body else (1,)
     for factor in factors:   # the coarser grid when it connects the start to the goal
         # a long-lived world queried for many goals keeps the newest 64 fields
-        field = world.kept("distance field", (*key, factor), lambda f=factor: _compute(problem, lookahead, f),
-                           limit=64)
+        field = world.kept("distance field", (*key, factor, body),
+                           lambda f=factor: _compute(problem, lookahead, f, centred=body), limit=64)
         if field.reaches(problem.start):
             break
     return field
@@ -115,14 +117,14 @@ def distance_field(problem: Problem, lookahead: float) -> DistanceField:
 def _positions(problem: Problem) -> Problem:
     """A body's problem for its reference point: a disc of the radius that every heading keeps
     clear (the distance from the reference point to the footprint's outline, plus its margin).
-    Where that disc does not fit, no pose does; where it does, some may: the field is the
-    body's way when it is narrow only where the body can turn to fit."""
+    Where that disc does not fit, no pose does; where it does, some may: the
+    field is the body's way when it is narrow only where the body can turn to fit."""
     fp = problem.footprint
     return Problem(problem.world, problem.start[:2], problem.goal[:2], goal_radius=problem.goal_radius,
                    robot_radius=fp.inner_radius + fp.margin)
 
 
-def _compute(problem: Problem, lookahead: float, factor: int) -> DistanceField:
+def _compute(problem: Problem, lookahead: float, factor: int, centred: bool = False) -> DistanceField:
     t0 = time.perf_counter()
     world = problem.world
     if world.grid is not None:
@@ -132,9 +134,10 @@ def _compute(problem: Problem, lookahead: float, factor: int) -> DistanceField:
         edge_cells, inside = obstacle_cells(world, cell)
         blocked = edge_cells | inside
     free = _free_for(blocked, cell, problem.robot_radius)
+    cost = _centring(blocked, cell, problem.robot_radius) if centred else None
     if factor > 1:
         free, cell = _pair(free, factor), cell * factor
-    distance, pred = _dijkstra(free, world.low, cell, problem)
+    distance, pred = _dijkstra(free, world.low, cell, problem, cost)
     waypoints = _waypoints(pred, distance, world.low, cell, lookahead)
     return DistanceField(world.low.copy(), cell, distance, waypoints, lookahead, time.perf_counter() - t0)
 
@@ -150,6 +153,20 @@ def _free_for(blocked: np.ndarray, cell: float, radius: float) -> np.ndarray:
     return clearance - 0.5 * cell > radius
 
 
+#: A body's field charges a cell up to 1 + CENTRING per unit of path at the edge of the free space,
+#: falling to 1 at twice the body's radius from the walls: its way runs down the middle of a door.
+CENTRING = 4.0
+
+
+def _centring(blocked: np.ndarray, cell: float, radius: float) -> np.ndarray:
+    """Per cell, what a unit of path through it costs a body's field (see :data:`CENTRING`)."""
+    from scipy.ndimage import distance_transform_edt
+
+    clearance = distance_transform_edt(~np.asarray(blocked, dtype=bool)) * cell - 0.5 * cell
+    scale = max(radius, cell)
+    return 1.0 + CENTRING * np.clip(1.0 - (clearance - radius) / scale, 0.0, 1.0)
+
+
 def _pair(free: np.ndarray, factor: int) -> np.ndarray:
     """``factor`` x ``factor`` cells to one, free only when all are (beyond the grid: blocked)."""
     ny, nx = -(-free.shape[0] // factor), -(-free.shape[1] // factor)
@@ -163,9 +180,11 @@ def _cell_of(point: np.ndarray, low: np.ndarray, size: float, shape: tuple[int, 
     return int(c[1]), int(c[0])
 
 
-def _dijkstra(free: np.ndarray, low: np.ndarray, size: float, problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+def _dijkstra(free: np.ndarray, low: np.ndarray, size: float, problem: Problem,
+              cost: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Grid path lengths (world units) from every free cell to the goal's cells, and each
-    cell's next cell on its path (-1 at the goal and where none)."""
+    cell's next cell on its path (-1 at the goal and where none). With a ``cost`` per cell, an
+    edge's length is weighted by its two cells' mean cost (a body's field, :func:`_centring`)."""
     goal = problem.goal
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
@@ -180,7 +199,10 @@ def _dijkstra(free: np.ndarray, low: np.ndarray, size: float, problem: Problem) 
             ok &= also
         rows.append(index[a][ok])
         cols.append(index[b][ok])
-        weights.append(np.full(int(ok.sum()), length))
+        if cost is None:
+            weights.append(np.full(int(ok.sum()), length))
+        else:
+            weights.append(length * 0.5 * (cost[a][ok] + cost[b][ok]))
 
     every, head, tail = slice(None), slice(0, -1), slice(1, None)
     link((every, head), (every, tail), size)                                   # right

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _validate
 from .exceptions import InvalidInputError, InvalidTypeError
+from .pose_observers import BodyView
 from .problem import Problem
 
 
@@ -601,7 +602,7 @@ def _corners(problem: Problem) -> np.ndarray:
     return lm
 
 
-OBSERVERS = {"landmarks": Landmarks, "local_patch": LocalPatch, "agents": Agents}
+OBSERVERS = {"landmarks": Landmarks, "local_patch": LocalPatch, "agents": Agents, "body_view": BodyView}
 
 
 def observer_from_config(name: str, config: dict) -> Observer:

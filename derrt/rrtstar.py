@@ -24,6 +24,7 @@ from .collision import BACKENDS, CollisionChecker, make_checker
 from .exceptions import InvalidInputError, InvalidTypeError
 from .footprint_checker import FootprintChecker
 from .informed import InformedSampler
+from .pose_steering import PoseModelSteer
 from .problem import Checkpoint, PlanResult, Problem, Stats, Status
 from .seam import check_mode
 from .simplify import simplify_path
@@ -192,7 +193,11 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
                                 "informed=False")
     steering = {"k": config.k, "classic_weight": config.classic_weight, "mode": config.mode}
     given = [name for name, v in steering.items() if v is not None]
-    if steer is None and model is not None:
+    if steer is None and model is not None and problem.turns:   # a body in SE(2): DeRRT*'s steer there
+        if config.mode is not None:
+            raise InvalidInputError(f"mode={config.mode!r}: in SE(2) the steer scores candidates (no mode)")
+        steer = PoseModelSteer(model, k=config.k, classic_weight=config.classic_weight)
+    elif steer is None and model is not None:
         steer = ModelSteer(model, **steering)
     elif model is not None:
         raise InvalidInputError("pass either model= or steer=, not both")

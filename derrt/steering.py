@@ -205,6 +205,8 @@ class CueSteer(Steer):
         n = SAMPLE_CHUNK
         self._pull = self.rng.random(n) < self.pull
         self._turn = self.jitter * self.rng.standard_normal((n, 2))
+        if self.space.dim == 3:   # a body: arrive heading along the way on, or along the step itself
+            self._along = self.rng.random(n) < 0.5
         self._drawn = 0
 
     def _steps(self, x_near: np.ndarray, x_rand: np.ndarray, j: slice) -> tuple[np.ndarray, np.ndarray]:
@@ -223,7 +225,10 @@ class CueSteer(Steer):
             norm = np.hypot(direction[:, 0], direction[:, 1])
             move = direction * (np.minimum(length, self.step_size) / norm)[:, None]
             if x_near.shape[1] == 3:   # a body: its long axis along the way, then the step in SE(2)
-                target = self.space.steer_points(x_near[rows], _facing(x_near[rows], xy + move), self.step_size)
+                to = xy + move
+                ahead = self.field.way(to) - to   # the way on from there: the heading to arrive with
+                ahead[~self._along[j][rows]] = np.nan
+                target = self.space.steer_points(x_near[rows], _facing(x_near[rows], to, ahead), self.step_size)
             else:
                 target = x_near[rows] + move
         # no way here (NaN), already at the way point, or (frontier) into a reached cell: classic
@@ -266,14 +271,26 @@ class CueSteer(Steer):
             self.reached[self.field.cells(tree.nodes[i])] = True
 
 
-def _facing(poses: np.ndarray, to: np.ndarray) -> np.ndarray:
-    """Poses at positions ``to``, each heading along the way from ``poses`` there, forwards or
-    backwards, whichever turns less (the body's x axis along the way: what passes a door)."""
+#: A pulled step in SE(2) whose body is turned more than this (radians) from the way turns in place.
+TURN_FIRST = 0.15
+
+
+def _facing(poses: np.ndarray, to: np.ndarray, ahead: np.ndarray | None = None) -> np.ndarray:
+    """The pulled poses toward positions ``to``: heading along ``ahead`` (the way on from ``to``;
+    where it has none, the way from ``poses`` to ``to``), forwards or backwards, whichever turns
+    less (the body's x axis along the way: what passes a door). A body turned more than
+    :data:`TURN_FIRST` from that heading first turns in place, since turning while moving swings
+    it sideways into a door's frame."""
     d = to - poses[:, :2]
+    if ahead is not None:
+        on = np.isfinite(ahead).all(axis=1) & (np.abs(ahead).sum(axis=1) > 0)
+        d = np.where(on[:, None], ahead, d)
     heading = np.arctan2(d[:, 1], d[:, 0])
     back = np.abs(wrap_angle(heading - poses[:, 2])) > 0.5 * math.pi
     heading[back] += math.pi
-    return np.column_stack([to, wrap_angle(heading)])
+    heading = wrap_angle(heading)
+    turn_first = np.abs(wrap_angle(heading - poses[:, 2])) > TURN_FIRST
+    return np.column_stack([np.where(turn_first[:, None], poses[:, :2], to), heading])
 
 
 class ModelSteer(Steer):

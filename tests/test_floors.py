@@ -11,7 +11,7 @@ from scipy import ndimage, signal
 
 import derrt
 from derrt.envs import ENVS, floor
-from derrt.envs.floors import DEFAULT_FOOTPRINT, RESOLUTION, body_size, door_range
+from derrt.envs.floors import DEFAULT_FOOTPRINT, DOOR_SLACK, RESOLUTION, body_size, door_range
 from derrt.footprint_checker import FootprintChecker
 from derrt.problem import HEADING_TOLERANCE
 
@@ -140,7 +140,7 @@ def test_bad_split_seed_or_body():
 
 
 def test_a_custom_footprint_gets_doors_scaled_to_it():
-    for body, expected in ((SMALL, (0.40, 0.45)), (BIG, (0.65, 0.65))):
+    for body, expected in ((SMALL, (0.45, 0.45)), (BIG, (0.70, 0.70))):
         fp = derrt.Footprint(body)
         w, length = body_size(fp)
         assert np.array(door_range(fp)) * RESOLUTION == pytest.approx(expected)
@@ -159,12 +159,12 @@ def test_a_custom_footprint_gets_doors_scaled_to_it():
     sc = floor("test", 1, footprint=fp)
     w, length = body_size(fp)
     assert (w, length) == pytest.approx((0.48, 0.5)) and not sc.metadata["doors_below_length"]
-    lo = math.ceil((w + 2 * fp.margin + 0.06) / RESOLUTION) * RESOLUTION
+    lo = math.ceil((w + 2 * fp.margin + DOOR_SLACK) / RESOLUTION - 1e-9) * RESOLUTION
     assert sc.metadata["door_widths"] == pytest.approx([lo] * sc.metadata["doors"])
     # a footprint given as nav2's string, or turned: the least width is found in any direction
     turned = [[0.2, 0.3], [0.2, -0.3], [-0.2, -0.3], [-0.2, 0.3]]
     assert body_size(derrt.Footprint(turned)) == pytest.approx((0.4, 0.6))
-    assert floor("val", 2, footprint=str(turned)).metadata["door_range"] == pytest.approx([0.5, 0.55])
+    assert floor("val", 2, footprint=str(turned)).metadata["door_range"] == pytest.approx([0.55, 0.55])
 
 
 @pytest.mark.parametrize(("seed", "body"), [(0, None), (1, None), (2, None), (3, SMALL), (4, BIG)])
@@ -192,17 +192,13 @@ def test_a_body_wider_than_the_doors_is_shut_in():
     assert len({component(*c) for c in room_centres(sc)}) == sc.metadata["rooms"]
 
 
-def test_rrt_star_solves_some_floors():
-    """Plain RRT* with a generous budget (20000 samples, step 1 m) finds a way on some floors."""
-    solved = 0
-    for seed in (10, 25):
-        sc = floor("test", seed)
-        p = sc.problem
-        result = derrt.plan(p, max_samples=20_000, seed=0, step_size=sc.step_size)
-        if not result.solved:
-            continue
-        solved += 1
-        path = result.path
-        assert path.shape[1] == 3 and np.allclose(path[0], p.start) and p.in_goal(path[-1])
-        assert FootprintChecker(p.world, p.footprint).motions_valid(path[:-1], path[1:]).all()
-    assert solved >= 1
+def test_the_cue_finds_a_way_on_a_floor():
+    """The field-following steer finds a way through the doors of a (train) floor with a modest
+    budget, and its path passes the checker."""
+    sc = floor("train", 4)
+    p = sc.problem
+    result = derrt.plan(p, steer=derrt.CueSteer(), max_samples=4000, seed=4, step_size=0.5)
+    assert result.solved
+    path = result.path
+    assert path.shape[1] == 3 and np.allclose(path[0], p.start) and p.in_goal(path[-1])
+    assert FootprintChecker(p.world, p.footprint).motions_valid(path[:-1], path[1:]).all()

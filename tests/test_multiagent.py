@@ -506,7 +506,7 @@ def test_simulate_checks_what_a_planner_returns():
 def test_a_checker_of_another_dimension_is_refused():
     sc = roundabout(2, "test", 0)
     _, checker = joint_problem(sc, 0, sc.problem.start)
-    with pytest.raises(derrt.InvalidInputError, match="dim 6, the problem dim 2"):
+    with pytest.raises(derrt.InvalidInputError, match="states of dim 6, the problem.s have dim 2"):
         derrt.plan(sc.problem, checker=checker)
 
 

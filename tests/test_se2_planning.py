@@ -137,7 +137,7 @@ def test_what_does_not_plan_in_se2_says_so():
         derrt.plan(problem, informed=True, max_samples=10)
     with pytest.raises(InvalidInputError, match="GEOS"):
         derrt.plan(problem, collision="grid", max_samples=10)
-    with pytest.raises(InvalidInputError, match="SE\\(2\\): plan it without a model, or with steer="):
+    with pytest.raises(InvalidInputError, match="SE\\(2\\): plan it without a model, with steer=derrt.CueSteer"):
         derrt.plan(problem, model=derrt.models.pretrained("bug_trap_gru"), max_samples=10)
 
 
@@ -158,12 +158,17 @@ def test_the_cue_without_pull_is_rrtstar_and_batched_is_one_by_one():
 
 
 def test_a_pulled_step_turns_the_body_along_the_way_the_shorter_way():
-    from derrt.steering import _facing
+    from derrt.steering import TURN_FIRST, _facing
 
-    poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [0.0, 0.0, 1.4]])
-    to = np.array([[1.0, 1.0], [1.0, 1.0], [0.0, 1.0]])
-    np.testing.assert_allclose(_facing(poses, to)[:, 2], [math.pi / 4, math.pi / 4 - math.pi, math.pi / 2])
-    np.testing.assert_array_equal(_facing(poses, to)[:, :2], to)
+    poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 3.0], [0.0, 0.0, math.pi / 2 - TURN_FIRST / 2],
+                      [0.0, 0.0, 0.0]])
+    to = np.array([[1.0, 1.0], [1.0, 1.0], [0.0, 1.0], [1.0, 1.0]])
+    ahead = np.array([[np.nan, np.nan], [np.nan, np.nan], [np.nan, np.nan], [1.0, 0.0]])
+    got = _facing(poses, to, ahead)
+    # forwards or backwards along the way, whichever turns less; the way on from there where known
+    np.testing.assert_allclose(got[:, 2], [math.pi / 4, math.pi / 4 - math.pi, math.pi / 2, 0.0], atol=1e-12)
+    # turned more than TURN_FIRST from it: turn in place first; nearly lined up: go
+    np.testing.assert_array_equal(got[:, :2], [[0.0, 0.0], [0.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
 
 
 def test_the_field_of_a_body_keeps_its_inner_radius_clear():

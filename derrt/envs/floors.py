@@ -34,7 +34,7 @@ whole cells):
   ``w + 2 margin + DOOR_SLACK <= d < min(l, w + DOOR_SPAN)``, each door its own:
   ``w`` is the body's least width (over all directions), ``l`` its extent at right
   angles to that direction (for the default body ``w = 0.4``, ``l = 0.6``, margin 0.018:
-  doors of 0.50 or 0.55 m), :data:`DOOR_SLACK` 0.06 m, :data:`DOOR_SPAN` 0.2 m. A body
+  doors of 0.55 m), :data:`DOOR_SLACK` 0.1 m, :data:`DOOR_SPAN` 0.2 m. A body
   passes a door only nearly square to it (never sideways), so it must turn to line up.
   When no whole number of cells fits (a body nearly square, or narrower than a few
   cells' slack), every door is the lower bound, ``ceil((w + 2 margin + DOOR_SLACK) / res)``
@@ -81,7 +81,7 @@ OUTER_WALL = 0.2
 WALL_CELLS = (2, 3, 4)
 CORRIDOR = (0.7, 1.0)
 CORRIDOR_SLACK = 0.06
-DOOR_SLACK = 0.06
+DOOR_SLACK = 0.1
 DOOR_SPAN = 0.2
 DOOR_CLEARANCE = 0.15
 ROOM_MIN = 1.8

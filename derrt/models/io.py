@@ -27,6 +27,7 @@ KINDS = {
     "gru": ("derrt.models.gru", "GRUSteering"),
     "agents_hmm": ("derrt.models.multiagent", "AgentsHMMSteering"),
     "agents_gru": ("derrt.models.multiagent", "AgentsGRUSteering"),
+    "pose_gru": ("derrt.models.pose_gru", "PoseGRUSteering"),
 }
 
 
