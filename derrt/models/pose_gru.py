@@ -111,7 +111,24 @@ class PoseGRUSteering:
         return _logsumexp(comp + log_w, axis=1)
 
     # -- training ------------------------------------------------------------------------------
-    def fit(self, sequences: list[np.ndarray], step_size: float) -> PoseGRUSteering:
+    def observations(self, problem, path: np.ndarray, step_size: float) -> np.ndarray:
+        """A path's observations as training sees them: row 0 the start as a zero step, row t the
+        step from pose t - 1 to pose t."""
+        path = np.asarray(path, dtype=float)
+        first = self.observer.observe(problem, path[0], path[:1], step_size)
+        if len(path) == 1:
+            return first
+        return np.concatenate([first, self.observer.observe(problem, path[:-1], path[1:], step_size)])
+
+    def fit(self, traces) -> PoseGRUSteering:
+        """Fit on a :class:`derrt.TraceSet` of SE(2) paths (``traces.problem(i)`` rebuilds each one's
+        problem, whose body the observer sees)."""
+        sequences = [self.observations(traces.problem(i), path, traces.step_size)
+                     for i, path in enumerate(traces.paths)]
+        return self.fit_sequences(sequences, traces.step_size)
+
+    def fit_sequences(self, sequences: list[np.ndarray], step_size: float) -> PoseGRUSteering:
+        """Fit on observation sequences (:meth:`observations`) taken at steps of ``step_size``."""
         import torch
 
         seqs = [np.asarray(s, dtype=np.float32) for s in sequences if len(s) >= 2]

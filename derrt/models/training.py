@@ -17,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .. import _validate
 from ..exceptions import InvalidInputError
 from ..seam import SteeringSettings
@@ -120,6 +122,57 @@ def _episode_traces(n_episodes: int, max_samples: int, n_jobs: int, progress: bo
                                   every=ROUNDABOUT_EVERY, seed=0, n_jobs=n_jobs, progress=progress)
 
 
+#: The floors' teacher plans with this step (metres) and the learned steer steps alike.
+FLOOR_STEP = 0.5
+
+
+def _footprint_gru():
+    from ..pose_observers import BodyView
+    from .pose_gru import PoseGRUSteering
+
+    return PoseGRUSteering(BodyView(), seed=0)
+
+
+def _floor_traces(n_traces: int, max_samples: int, n_jobs: int, progress: bool) -> TraceSet:
+    """Floor traces for a body: the cue's (:class:`derrt.CueSteer`, which follows the way in SE(2))
+    solutions on the floors' training split, simplified, in steps of at most :data:`FLOOR_STEP`."""
+    from joblib import Parallel, delayed
+
+    paths, seeds, tried, seed = [], [], 0, 0
+    while len(paths) < n_traces and tried < 4 * n_traces:
+        batch = list(range(seed, seed + max(2, 2 * (n_traces - len(paths)))))
+        got = Parallel(n_jobs=n_jobs)(delayed(_floor_trace)(s, max_samples) for s in batch)
+        for s, path in zip(batch, got):
+            if path is not None and len(paths) < n_traces:
+                paths.append(path)
+                seeds.append(s)
+        tried += len(batch)
+        seed += len(batch)
+    meta = {"max_samples": max_samples, "teacher": "CueSteer, simplified", "tried": tried}
+    return TraceSet("floor", "train", paths, seeds, FLOOR_STEP, meta=meta)
+
+
+def _floor_trace(seed: int, max_samples: int):
+    from ..envs import floor
+    from ..rrtstar import plan
+    from ..steering import CueSteer
+
+    problem = floor("train", seed).problem
+    result = plan(problem, steer=CueSteer(), max_samples=max_samples, seed=seed, step_size=FLOOR_STEP)
+    if not result.solved:
+        return None
+    return _in_steps(problem.space, result.simplified(seed=seed).path, FLOOR_STEP)
+
+
+def _in_steps(space, path, step: float):
+    """``path`` with each motion cut into equal pieces of at most ``step``."""
+    out = [path[:1]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(int(math.ceil(space.distance(a, b) / step)), 1)
+        out.append(space.interpolate(a, b, np.arange(1, n + 1) / n))
+    return np.concatenate(out)
+
+
 def _shortcut(traces: TraceSet) -> TraceSet:
     from ..traces import shortcut_traces
 
@@ -127,6 +180,14 @@ def _shortcut(traces: TraceSet) -> TraceSet:
 
 
 RECIPES = {
+    "footprint_gru": Recipe("floor", 60, 12_000,
+                            "GRU 32 over a body's steps in SE(2) (the body_view observer: the step in the "
+                            "body's frame, the goal, the way to it, the clearance round the footprint), 60 "
+                            "traces of the cue on the floors' training split (12k iterations, step 0.5 m), "
+                            "every path simplified", _footprint_gru,
+                            {"k": 8, "classic_weight": 0.3, "mode": "candidates", "clearance": False},
+                            "not swept yet: the defaults' k and a third of the classic steer",
+                            collect=_floor_traces),
     "narrow_passage_hmm": Recipe("narrow_passage", 200, 10_000,
                                  "4-state HMM (best of 10 EM starts), Landmarks observer, 200 RRT* traces "
                                  "of 10k iterations", _hmm,
