@@ -14,3 +14,11 @@ target_include_directories(ompl_native PRIVATE ${OMPL_INCLUDE_DIRS})
 # lists Boost's development files in OMPL_LIBRARIES without depending on all of them)
 find_library(OMPL_LIBRARY ompl HINTS ${OMPL_LIBRARY_DIRS} REQUIRED)
 target_link_libraries(ompl_native PRIVATE ${OMPL_LIBRARY})
+
+# The SE(2) footprint runner of benchmarks/ompl_footprint.py (kept out of `all`, so building ompl_native is
+# as before): derrt's footprint check, at -O2 (the last -O wins over the Release flags) and without fused
+# multiply-adds, so that it computes derrt's numbers.
+add_executable(ompl_footprint EXCLUDE_FROM_ALL footprint_runner.cpp)   # built by name: --target ompl_footprint
+target_include_directories(ompl_footprint PRIVATE ${OMPL_INCLUDE_DIRS})
+target_compile_options(ompl_footprint PRIVATE -O2 -ffp-contract=off)
+target_link_libraries(ompl_footprint PRIVATE ${OMPL_LIBRARY})
