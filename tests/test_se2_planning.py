@@ -188,3 +188,16 @@ def test_a_default_step_counts_turning():
     tree = result.tree
     edges = space.distances(tree.nodes[tree.parents[1:]], tree.nodes[1:])
     assert edges.max() <= 0.2 * space.extent * (1 + 1e-9)
+
+
+def test_the_usage_pages_body_example_plans_through_its_door():
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).parent.parent / "docs" / "usage.md").read_text()
+    block = re.search(r"<!-- example: a body through a door -->\n```python\n(.*?)```", page, re.S)
+    namespace: dict = {}
+    exec(compile(block.group(1), "docs/usage.md", "exec"), namespace)
+    result, smooth, problem = namespace["result"], namespace["smooth"], namespace["problem"]
+    assert result.solved and result.path.shape[1] == 3
+    assert smooth.cost <= result.cost and sweep_clear(problem, smooth.path)
