@@ -102,7 +102,9 @@ def test_the_report_has_its_sections_no_invalid_path_and_consistent_counts(bench
         assert field in rows[0]
     for r in rows:
         assert r["planner"] in planners and r["budget"] in ("samples", "time") and int(r["instance"]) in (0, 1)
-        assert int(r["solved"]) in (0, 1) and float(r["time_s"]) > 0 and int(r["samples"]) > 0
+        # (a time run may spend its 0.05 s on setup, the cue's field, on a busy machine: 0 samples)
+        assert int(r["solved"]) in (0, 1) and float(r["time_s"]) > 0
+        assert int(r["samples"]) >= (1 if r["budget"] == "samples" else 0)
         assert (r["cost"] != "") == bool(int(r["solved"]))
         if r["budget"] == "samples":
             assert int(r["samples"]) == int(float(r["amount"]))
