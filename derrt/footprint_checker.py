@@ -12,7 +12,11 @@ motion reported valid never touches an obstacle (conservative: it may refuse a m
 passes closer than ``margin``). The tests check this against an independent dense sweep.
 
 A batch of motions is checked in two passes: every :data:`COARSE`-th pose first (most
-rejected motions fail there), then the rest of the motions that passed. The reference point
+rejected motions fail there), then the rest of the motions that passed. Before any of that,
+a clearance map (:func:`derrt.clearance.clearance_map` for a disc that holds the grown body
+at every heading) certifies the poses and motions far from every wall in a few array reads:
+those are valid without placing a polygon. The map never overstates a clearance, so the
+answers are exactly those of the poses' own checks, only sooner. The reference point
 must stay inside the world's bounds, as a disc's centre must; the heading is free.
 """
 
@@ -23,6 +27,7 @@ import math
 import numpy as np
 import shapely
 
+from .clearance import clearance_map
 from .collision import CollisionChecker
 from .exceptions import InvalidInputError
 from .footprint import Footprint, sweep_poses
@@ -55,9 +60,12 @@ class FootprintChecker(CollisionChecker):
         self._union = world.obstacle_union
         shapely.prepare(self._union)
         self._spacing = 2.0 * footprint.margin
-        self._reach = footprint.radius + footprint.margin   # of the grown body, from its reference point
+        # how far the grown body reaches from its reference point (its mitred corners included)
+        self._reach = float(np.hypot(footprint.grown[:, 0], footprint.grown[:, 1]).max())
         self.poses_checked = 0
         self._fractions: dict[int, tuple[np.ndarray, ...]] = {}   # poses per motion -> its passes' fractions
+        # far from the walls the grown body fits at any heading: certified without GEOS
+        self._far = clearance_map(world, self._reach) if self._has_obstacles and world.obstacles else None
 
     def poses_clear(self, poses: np.ndarray) -> np.ndarray:
         """(n, 3) poses -> whether the grown footprint at each meets no obstacle (no bounds test)."""
@@ -68,9 +76,23 @@ class FootprintChecker(CollisionChecker):
         return ~shapely.intersects(self._union, shapely.polygons(rings))
 
     def _states_clear(self, p: np.ndarray) -> np.ndarray:
-        return self.poses_clear(p)
+        if self._far is None:
+            return self.poses_clear(p)
+        ok = self._far.at(p[:, :2]) > 0.0
+        if not ok.all():
+            ok[~ok] = self.poses_clear(p[~ok])
+        return ok
 
     def _motions_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        if self._far is None:
+            return self._swept_clear(a, b)
+        ok = self._far.certified(a[:, :2], b[:, :2])
+        if not ok.all():
+            ok[~ok] = self._swept_clear(a[~ok], b[~ok])
+        return ok
+
+    def _swept_clear(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Motions checked pose by pose (the module docstring's sweep)."""
         m = len(a)
         n = sweep_poses(a, b, self.footprint.radius, self._spacing)
         d = b - a
@@ -93,6 +115,8 @@ class FootprintChecker(CollisionChecker):
 
     def _motion_clear(self, a: np.ndarray, b: np.ndarray) -> bool:
         """One motion (the planner's steer check), with the poses' fractions kept per count."""
+        if self._far is not None and self._far.certified(a[None, :2], b[None, :2])[0]:
+            return True
         d = b - a
         dx, dy, dh = d.tolist()
         d[2] = dh = (dh + math.pi) % TWO_PI - math.pi

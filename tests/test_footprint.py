@@ -176,3 +176,19 @@ def test_footprints_read_as_nav2_writes_them():
         derrt.Footprint(RECT, margin=0.0)
     with pytest.raises(InvalidInputError, match="radius"):
         derrt.Footprint.disc(-1.0)
+
+
+@given(seed=st.integers(0, 100_000))
+def test_the_clearance_shortcut_changes_no_answer(seed):
+    """Poses and motions far from the walls are certified by the clearance map; every answer is
+    the one the placed polygons give."""
+    rng = np.random.default_rng(seed)
+    world, fp = random_room(rng), random_footprint(rng)
+    fast = FootprintChecker(world, fp)
+    slow = FootprintChecker(world, fp)
+    slow._far = None
+    a, b = random_motions(rng, 30)
+    np.testing.assert_array_equal(fast.states_valid(a), slow.states_valid(a))
+    np.testing.assert_array_equal(fast.motions_valid(a, b), slow.motions_valid(a, b))
+    assert [fast.motion_valid(x, y) for x, y in zip(a, b)] == [slow.motion_valid(x, y) for x, y in zip(a, b)]
+    assert fast.poses_checked <= slow.poses_checked
