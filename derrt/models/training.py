@@ -185,8 +185,9 @@ RECIPES = {
                             "body's frame, the goal, the way to it, the clearance round the footprint), 60 "
                             "traces of the cue on the floors' training split (12k iterations, step 0.5 m), "
                             "every path simplified", _footprint_gru,
-                            {"k": 8, "classic_weight": 0.3, "mode": "candidates", "clearance": False},
-                            "not swept yet: the defaults' k and a third of the classic steer",
+                            {"k": 32, "classic_weight": 0.1, "mode": "candidates", "clearance": False},
+                            "k 8 / 16 / 32 x classic_weight 0 / 0.1 / 0.3 / 0.6 on floors val 0-9 at 6000 "
+                            "samples (solved 2 / 4 / 5 of 10 at weight 0.1; the cue 3)",
                             collect=_floor_traces),
     "narrow_passage_hmm": Recipe("narrow_passage", 200, 10_000,
                                  "4-state HMM (best of 10 EM starts), Landmarks observer, 200 RRT* traces "
