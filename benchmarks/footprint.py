@@ -3,7 +3,7 @@
 Protocol:
 - instances ``floor("test", i)`` for i in 0..``--instances``-1 (the family's **test** split,
   fixed seeds; the default 0.6 m x 0.4 m body, doors it must turn to pass, goal radius
-  0.2 m and the default heading tolerance, step 1 m); ``--seeds S`` runs per instance, run
+  0.2 m and the default heading tolerance, the floors' step, 0.5 m); ``--seeds S`` runs per instance, run
   ``r = S * i + s`` planned with seed ``r`` (so with one seed per instance, seed = instance).
   Every planner sees the same runs; the report says how many.
 - planners: derrt's RRT* (the classic steer), ``CueSteer`` (RRT* pulled along the

@@ -115,7 +115,7 @@ def test_default_floors_follow_their_rules(split):
             assert x0 < pose[0] < x1 and y0 < pose[1] < y1 and -math.pi <= pose[2] < math.pi
         assert m["start_room"] != m["goal_room"] and m["route_doors"] >= 2
         assert p.footprint == DEFAULT and p.goal_radius == 0.2 and p.heading_tolerance == HEADING_TOLERANCE
-        assert sc.step_size == 1.0
+        assert sc.step_size == 0.5
         # the rooms and the corridor are free; the only other free cells are the doors through the walls
         free = 0
         for x0, y0, x1, y1 in (np.array(m["room_rects"] + m["corridor_arms"] + [m["corridor_corner"]]) / RESOLUTION

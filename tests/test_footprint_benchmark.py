@@ -73,11 +73,12 @@ def test_the_report_has_its_sections_no_invalid_path_and_consistent_counts(bench
                                "--times 0.05 --jobs 1`")
     for heading in SECTIONS:
         assert heading in lines
-    assert "**Invalid paths: 0** by the dense sweep — derrt 0 of 8 paths" in text
     assert "2 runs per planner and budget." in text
     shipped = "footprint_gru" in derrt.models.pretrained()
     assert ("DeRRT* footprint_gru skipped" in text) is not shipped
     planners = ["RRT*", "CueSteer"] + (["DeRRT* footprint_gru"] if shipped else [])
+    # every run's final path, of a samples run and a time run each
+    assert f"**Invalid paths: 0** by the dense sweep — derrt 0 of {4 * len(planners)} paths" in text
     success = table(lines, SECTIONS[0])
     assert [r[0] for r in success] == planners
     for row in success:

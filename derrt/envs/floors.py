@@ -47,7 +47,7 @@ whole cells):
   ``[-pi, pi)``, redrawn until :meth:`FootprintChecker.state_valid` accepts the body
   there (after 200 draws: the room's centre, where a body within the size limit always
   fits). Goal radius :data:`GOAL_RADIUS` (0.2 m), the default heading tolerance; step
-  size :data:`STEP_SIZE` (1.0 m).
+  size :data:`STEP_SIZE` (0.5 m: the doors leave the body centimetres, and shorter steps turn through them).
 
 The body must fit the floor: at most :data:`MAX_BODY` (1.2 m) across its grown disc
 (``2 (radius + margin)``), so it can turn within any room. Splits draw from disjoint
@@ -88,7 +88,7 @@ ROOM_MIN = 1.8
 ROOM_PITCH = (2.2, 4.0)
 MAX_BODY = 1.2
 GOAL_RADIUS = 0.2
-STEP_SIZE = 1.0
+STEP_SIZE = 0.5
 EXTRA_DOOR = 0.5
 POSE_TRIES = 200
 

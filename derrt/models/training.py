@@ -122,8 +122,8 @@ def _episode_traces(n_episodes: int, max_samples: int, n_jobs: int, progress: bo
                                   every=ROUNDABOUT_EVERY, seed=0, n_jobs=n_jobs, progress=progress)
 
 
-#: The floors' teacher plans with this step (metres) and the learned steer steps alike.
-FLOOR_STEP = 0.5
+#: The floors' teacher plans with their step (metres), and the learned steer steps alike.
+FLOOR_STEP = 0.5   # derrt.envs.floors.STEP_SIZE
 
 
 def _footprint_gru():
