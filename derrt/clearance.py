@@ -74,8 +74,9 @@ class ClearanceMap:
         p = np.asarray(points, dtype=float)
         ny, nx = self.centre.shape
         u = (p - self.low) * (1.0 / self.cell)
-        col = np.clip(u[..., 0].astype(np.intp), 0, nx - 1)
-        row = np.clip(u[..., 1].astype(np.intp), 0, ny - 1)
+        # (np.minimum / np.maximum: the same numbers as np.clip, without its per-call overhead)
+        col = np.minimum(np.maximum(u[..., 0].astype(np.intp), 0), nx - 1)
+        row = np.minimum(np.maximum(u[..., 1].astype(np.intp), 0), ny - 1)
         dx = (u[..., 0] - (col + 0.5)) * self.cell
         dy = (u[..., 1] - (row + 0.5)) * self.cell
         return self.centre[row, col] - np.sqrt(dx * dx + dy * dy)

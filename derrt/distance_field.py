@@ -73,8 +73,9 @@ class DistanceField:
         """(rows, columns) of the field cells holding ``points`` (..., 2), clipped to the grid."""
         p = np.asarray(points, dtype=float)
         ny, nx = self.distance.shape
-        col = np.clip(((p[..., 0] - self.low[0]) * (1.0 / self.cell)).astype(np.intp), 0, nx - 1)
-        row = np.clip(((p[..., 1] - self.low[1]) * (1.0 / self.cell)).astype(np.intp), 0, ny - 1)
+        # (np.minimum / np.maximum: the same numbers as np.clip, without its per-call overhead)
+        col = np.minimum(np.maximum(((p[..., 0] - self.low[0]) * (1.0 / self.cell)).astype(np.intp), 0), nx - 1)
+        row = np.minimum(np.maximum(((p[..., 1] - self.low[1]) * (1.0 / self.cell)).astype(np.intp), 0), ny - 1)
         return row, col
 
     def way(self, points: np.ndarray) -> np.ndarray:

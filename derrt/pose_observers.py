@@ -107,26 +107,28 @@ class BodyView:
     def _at_end(self, p: np.ndarray, step_size: float, out: np.ndarray) -> None:
         problem = self._problem
         c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
-
-        def body(vx, vy):   # world vectors into the body's frame
-            return c * vx + s * vy, c * vy - s * vx
-
         g = problem.goal
-        gx, gy = body(g[0] - p[:, 0], g[1] - p[:, 1])
-        dist = np.hypot(gx, gy)
-        safe = np.where(dist > 0, dist, 1.0)
-        out[:, 3], out[:, 4] = np.where(dist > 0, gx / safe, 1.0), np.where(dist > 0, gy / safe, 0.0)
-        out[:, 5] = np.log1p(dist / step_size)
-        err = wrap_angle(g[2] - p[:, 2])
+        vx, vy = g[0] - p[:, 0], g[1] - p[:, 1]
+        gx, gy = c * vx + s * vy, c * vy - s * vx          # the goal in the body's frame
+        dist = np.sqrt(gx * gx + gy * gy)
+        here = dist > 0
+        inv = 1.0 / np.where(here, dist, 1.0)
+        out[:, 3] = np.where(here, gx * inv, 1.0)
+        out[:, 4] = gy * inv
+        out[:, 5] = np.log1p(dist * (1.0 / step_size))
+        err = g[2] - p[:, 2]
         out[:, 6], out[:, 7] = np.sin(err), np.cos(err)
         way = self._field.way(p[:, :2])
-        wx, wy = body(way[:, 0] - p[:, 0], way[:, 1] - p[:, 1])
-        length = np.hypot(wx, wy)
-        has = np.isfinite(length) & (length > 0)
-        safe = np.where(has, length, 1.0)
-        out[:, 8], out[:, 9] = np.where(has, wx / safe, 0.0), np.where(has, wy / safe, 0.0)
+        vx, vy = way[:, 0] - p[:, 0], way[:, 1] - p[:, 1]
+        wx, wy = c * vx + s * vy, c * vy - s * vx
+        length = np.sqrt(wx * wx + wy * wy)
+        has = length > 0                                      # (NaN: no way there, False)
+        inv = 1.0 / np.where(has, length, 1.0)
+        out[:, 8] = np.where(has, wx * inv, 0.0)
+        out[:, 9] = np.where(has, wy * inv, 0.0)
         out[:, 10] = has
-        px = p[:, None, 0] + c[:, None] * self._probes[:, 0] - s[:, None] * self._probes[:, 1]
-        py = p[:, None, 1] + s[:, None] * self._probes[:, 0] + c[:, None] * self._probes[:, 1]
-        clear = self._clearance.at(np.stack([px, py], axis=-1)) / self._radius
-        out[:, 11:] = np.clip(clear, *CLEARANCE_CLIP)
+        probes = self._probes
+        px = p[:, None, 0] + c[:, None] * probes[:, 0] - s[:, None] * probes[:, 1]
+        py = p[:, None, 1] + s[:, None] * probes[:, 0] + c[:, None] * probes[:, 1]
+        clear = self._clearance.at(np.stack([px, py], axis=-1)) * (1.0 / self._radius)
+        out[:, 11:] = np.minimum(np.maximum(clear, CLEARANCE_CLIP[0]), CLEARANCE_CLIP[1])
