@@ -26,6 +26,7 @@ from pathlib import Path
 from .envs import DEMOS, ENVS, Roundabout, demo
 from .envs.splits import SPLITS
 from .exceptions import DerrtError, InvalidInputError
+from .footprint import Footprint
 from .maps import SAMPLE_FILES, SAMPLE_MAPS, SUFFIXES, read_map, read_world_file, sample_maps
 from .models.training import RECIPES, shipped_path
 from .problem import GOAL_FRACTION, HEADING_TOLERANCE, Problem, Status
@@ -418,6 +419,9 @@ def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
             kept["footprint"] = None
         elif args.footprint is not None and args.robot_radius is None:   # the body replaces the world's disc
             kept["robot_radius"] = 0.0
+        disc = args.footprint is not None and Footprint.parse(args.footprint).is_disc
+        if disc and args.heading_tolerance is None:   # a disc has no heading to keep the world's tolerance for
+            kept["heading_tolerance"] = None
         problem = _problem(problem.world, kept.pop("start"), kept.pop("goal"), **kept,
                            landmarks=problem.landmarks, agents=problem.agents)
     return problem, step

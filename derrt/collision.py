@@ -52,7 +52,10 @@ class CollisionChecker(ABC):
     instance as ``plan(problem, checker=...)``. The planner calls only the public methods
     (``states_valid``, ``motions_valid``, ``state_valid``, ``motion_valid``), which count the
     checks and reject anything outside the world's bounds before asking the subclass, so
-    the two methods see in-bounds rows only. A user's checker is asked about every state and
+    the two methods see in-bounds rows only. Its states have the world's dimension; a checker of
+    one's own for a body in SE(2), whose states are poses, subclasses
+    :class:`derrt.footprint_checker.FootprintChecker` (the heading is free of bounds there) and
+    overrides the same two methods. A user's checker is asked about every state and
     motion; only the built-in backends, which test nothing but the world's obstacles, skip
     the test on a world that has none (:attr:`tests_world_obstacles_only`).
     """

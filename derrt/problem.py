@@ -172,8 +172,11 @@ class Problem:
             raise InvalidInputError(f"problem description lacks {missing!r}")
         world = World.from_dict(data)
         footprint = data.get("footprint")
-        if footprint is not None and data.get("footprint_margin") is not None:
-            footprint = Footprint(footprint, margin=data["footprint_margin"])
+        if footprint is not None:
+            footprint = Footprint.parse(footprint)
+            margin = data.get("footprint_margin")
+            if margin is not None and not footprint.is_disc:
+                footprint = Footprint(footprint.points, margin=margin)
         return cls(world, data["start"], data["goal"], goal_radius=data.get("goal_radius"),
                    robot_radius=data.get("robot_radius", 0.0), landmarks=data.get("landmarks"),
                    agents=data.get("agents"), footprint=footprint,
@@ -268,7 +271,9 @@ class PlanResult:
     cost: float                 # path length if solved, else inf
     stats: Stats
     tree: TreeSnapshot
-    goal_distance: float = field(default=float("inf"))  # from the path's end to the goal centre
+    #: From the path's end to the goal's centre: ``sqrt(problem.goal_gap_sq(end))`` (in SE(2) the
+    #: larger of the position's distance and the heading's error scaled to the goal radius).
+    goal_distance: float = field(default=float("inf"))
     #: What :meth:`simplified` calls (set by :func:`derrt.plan`: the problem, its space and checker).
     simplifier: object = field(default=None, repr=False, compare=False)
 

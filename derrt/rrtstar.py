@@ -221,7 +221,7 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         raise InvalidInputError(f"the checker checks states of dim {checker.state_dim}, the problem's have dim "
                                 f"{problem.dim}")
     cells = ModelCells.of(steer, problem) if checker is None else None
-    original = problem
+    original, own_checker = problem, checker is None
     step = config.step_size
     if cells is not None:   # a grid map drawn in other units than the model's raster: plan in its cells
         problem, step = cells.problem, None if step is None else step * cells.scale
@@ -237,21 +237,23 @@ def plan(problem: Problem, *, model=None, max_samples: int = 1000, step_size: fl
         result = RRTStar(problem, checker, steer, step, config, on_progress).solve(started)
     if cells is not None:   # simplified in the map's own units, by a checker of the map's own
         return replace(cells.back(result), simplifier=Simplifier(original, None, collision))
-    return replace(result, simplifier=Simplifier(problem, checker, collision))
+    return replace(result, simplifier=Simplifier(problem, checker, collision, rebuildable=own_checker))
 
 
 class Simplifier:
-    """``PlanResult.simplified``: the problem's space and checker, kept with the result. A built-in
-    checker stays behind when the result is pickled (an FCL scene does not travel) and is built
-    anew on first use."""
+    """``PlanResult.simplified``: the problem's space and checker, kept with the result. A checker
+    ``plan()`` built itself (``rebuildable``) stays behind when the result is pickled (an FCL
+    scene does not travel) and is built anew from the problem on first use; one given as
+    ``plan(checker=...)`` travels with the result, since the problem alone does not say what
+    it checks."""
 
-    def __init__(self, problem: Problem, checker: CollisionChecker | None, backend: str) -> None:
+    def __init__(self, problem: Problem, checker: CollisionChecker | None, backend: str, *,
+                 rebuildable: bool = True) -> None:
         self.problem, self.checker, self.backend = problem, checker, backend
-        self.builtin = checker is None or type(checker).__module__ in (CollisionChecker.__module__,
-                                                                       FootprintChecker.__module__)
+        self.rebuildable = rebuildable or checker is None
 
     def __getstate__(self) -> dict:
-        return {**self.__dict__, "checker": None if self.builtin else self.checker}
+        return {**self.__dict__, "checker": None if self.rebuildable else self.checker}
 
     def __call__(self, result: PlanResult, **options) -> PlanResult:
         if len(result.path) < 3:

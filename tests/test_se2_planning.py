@@ -201,3 +201,29 @@ def test_the_usage_pages_body_example_plans_through_its_door():
     result, smooth, problem = namespace["result"], namespace["smooth"], namespace["problem"]
     assert result.solved and result.path.shape[1] == 3
     assert smooth.cost <= result.cost and sweep_clear(problem, smooth.path)
+
+
+def test_a_pickled_result_simplifies_with_the_checker_it_was_planned_with():
+    import pickle
+
+    from derrt.collision import make_checker
+
+    world = derrt.World([(0.0, 10.0), (0.0, 10.0)], [box(4.0, 3.0, 6.0, 7.0)])
+    problem = derrt.Problem(world, (1.0, 5.0), (9.0, 5.0), goal_radius=0.5)   # a point; planned as a disc
+    fat = make_checker(world, 0.45)
+    result = pickle.loads(pickle.dumps(derrt.plan(problem, checker=fat, max_samples=1500, seed=0)))
+    assert result.solved
+    path = result.simplified().path
+    assert make_checker(world, 0.45).motions_valid(path[:-1], path[1:]).all()
+
+
+@pytest.mark.parametrize("footprint", ["[[0.3, 0.2], [0.3, -0.2], [-0.3, -0.2], [-0.3, 0.2]]",
+                                       [[0.3, 0.2], [0.3, -0.2], [-0.3, -0.2], [-0.3, 0.2]]])
+def test_a_problem_file_reads_a_footprint_as_nav2_writes_it_with_its_margin(footprint):
+    data = door_problem().to_dict()
+    data.update(footprint=footprint, footprint_margin=0.03)
+    again = derrt.Problem.from_dict(data)
+    assert again.footprint.margin == 0.03 and again.footprint == derrt.Footprint(ROBOT.points, margin=0.03)
+    data.update(footprint=0.3, start=[1.0, 1.0], goal=[5.0, 3.0])
+    del data["heading_tolerance"]
+    assert derrt.Problem.from_dict(data).robot_radius == 0.3
