@@ -26,6 +26,7 @@ OFFERS = {
     "AgentsHMMSteering": {seam.RowScoring},
     "GRUSteering": set(OPTIONAL),
     "AgentsGRUSteering": set(OPTIONAL),
+    "PoseGRUSteering": set(),   # the SE(2) steer asks one expansion at a time
 }
 
 
@@ -43,7 +44,8 @@ def test_every_shipped_model_offers_what_its_kind_should(shipped):
         offered = {p for p in OPTIONAL if isinstance(model, p)}
         assert offered == OFFERS[type(model).__name__], name
         observer = model.observer
-        for protocol in (Observer, RowObserver, ProposalObserver):
+        rows = () if getattr(observer, "observes_poses", False) else (RowObserver,)   # a body's: one by one
+        for protocol in (Observer, ProposalObserver, *rows):
             assert isinstance(observer, protocol), (name, protocol)
         assert observer.point_features is True
         assert isinstance(observer, RasterObserver) == (observer.name == "local_patch"), name

@@ -209,8 +209,9 @@ def test_train_writes_nothing_unless_told_where_and_the_cli_saves_in_the_current
 
 
 def test_recipes_say_how_their_traces_are_collected():
-    assert all(training.RECIPES[n].collect is not None for n in ("roundabout_gru", "roundabout_hmm"))
-    assert all(r.collect is None for n, r in training.RECIPES.items() if not n.startswith("roundabout"))
+    own = ("roundabout_gru", "roundabout_hmm", "footprint_gru")   # episodes; the cue's solutions in SE(2)
+    assert all(training.RECIPES[n].collect is not None for n in own)
+    assert all(r.collect is None for n, r in training.RECIPES.items() if n not in own)
 
 
 @pytest.mark.slow
