@@ -419,7 +419,10 @@ def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
             kept["footprint"] = None
         elif args.footprint is not None and args.robot_radius is None:   # the body replaces the world's disc
             kept["robot_radius"] = 0.0
-        disc = args.footprint is not None and Footprint.parse(args.footprint).is_disc
+        try:
+            disc = args.footprint is not None and Footprint.parse(args.footprint).is_disc
+        except DerrtError as exc:
+            raise InvalidInputError(f"--footprint: {exc}") from None
         if disc and args.heading_tolerance is None:   # a disc has no heading to keep the world's tolerance for
             kept["heading_tolerance"] = None
         problem = _problem(problem.world, kept.pop("start"), kept.pop("goal"), **kept,

@@ -47,3 +47,14 @@ def test_footprint_errors_name_the_flag(door_file, args, phrases):
 def test_a_bad_footprint_is_named(door_file):
     fails(derrt_cli("plan", "--world", door_file, "--footprint", "[[0,0],[1,1]]", "--start", "1", "1", "0",
                     "--goal", "5", "3", "0"), "--footprint", "at least 3")
+
+
+def test_a_disc_replaces_a_worlds_body_and_its_heading_tolerance(tmp_path):
+    world = derrt.World([(0, 6), (0, 4)], [box(2.9, 0, 3.1, 1.65), box(2.9, 2.35, 3.1, 4)])
+    body = derrt.Problem(world, (1, 1, 0), (5, 3, 0), heading_tolerance=0.3, footprint=json.loads(RECT))
+    path = tmp_path / "body.json"
+    path.write_text(json.dumps(body.to_dict()))
+    run = derrt_cli("plan", "--world", str(path), "--footprint", "0.2", "--start", "1", "1", "--goal", "5", "3",
+                    "--samples", "300")
+    assert run.returncode in (0, 3) and "Traceback" not in run.stderr, run.stderr
+    assert "status=" in run.stdout
