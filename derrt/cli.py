@@ -162,7 +162,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="with --maps: world units per map cell (default: 1, or what a ROS YAML says)")
     t.add_argument("--distance", type=float, nargs=2, metavar=("LOW", "HIGH"), default=None,
                    help="with --maps: how far apart the training queries' start and goal are, in world units "
-                        "(default 30 100, as the procedural maps)")
+                        "(default 30 100, as the procedural maps; footprint_gru: 2 12, metres)")
+    t.add_argument("--footprint", default=None, metavar="[[X,Y],...]",
+                   help="with --maps and footprint_gru: the robot's body (nav2's polygon, metres) to train for "
+                        "(default the floors' 0.6 m x 0.4 m rectangle)")
     t.add_argument("--traces", type=int, default=None,
                    help="training traces (default: the recipe's); for the roundabout, successful teacher episodes")
     t.add_argument("--samples", type=int, default=None,
@@ -510,8 +513,11 @@ def _train(args: argparse.Namespace) -> int:
     from .cluster import scale_out
     from .models.training import train
 
-    if args.maps is None and (args.resolution is not None or args.distance is not None):
-        raise InvalidInputError("--resolution and --distance apply to --maps")
+    if args.maps is None and (args.resolution is not None or args.distance is not None or args.footprint):
+        raise InvalidInputError("--resolution and --distance apply to --maps, as does --footprint")
+    if args.footprint is not None and args.name in RECIPES and not RECIPES[args.name].body:
+        bodies = ", ".join(k for k, v in RECIPES.items() if v.body)
+        raise InvalidInputError(f"--footprint: {args.name} steers no body; recipes that do: {bodies}")
     if args.maps is not None and args.name in RECIPES and not RECIPES[args.name].maps:
         trainable = ", ".join(k for k, v in RECIPES.items() if v.maps)
         raise InvalidInputError(f"--maps: {args.name} cannot train on map files (it reads more than the map); "
@@ -548,7 +554,8 @@ def _train(args: argparse.Namespace) -> int:
             model, traces = train(args.name, out, n_traces=args.traces, max_samples=args.samples,
                                   n_jobs=args.jobs, traces_out=saved, traces_in=args.from_traces,
                                   maps=args.maps, resolution=args.resolution,
-                                  distance=None if args.distance is None else tuple(args.distance))
+                                  distance=None if args.distance is None else tuple(args.distance),
+                                  footprint=args.footprint)
         except InvalidInputError as exc:   # the trace file's messages start with its path
             said = str(exc)
             if args.from_traces is None or not said.startswith((f"{args.from_traces}:", f"{args.from_traces} ")):

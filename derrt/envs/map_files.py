@@ -5,8 +5,10 @@ turns a folder of map files (anything :meth:`derrt.World.load` reads) into insta
 ``(split, seed) -> Scenario`` like the built-in generators: instance ``seed`` is on map
 ``seed % len(paths)`` (files in sorted order), with start and goal free cell centres
 in one 4-connected free region, ``distance`` world units apart, drawn from the split's
-own random stream. A trace file records the map paths and settings
-(:meth:`MapQueries.to_dict`), so the same queries can be rebuilt to train on it.
+own random stream. With a polygon ``footprint`` the queries are poses for that body: the
+positions drawn as above, each with a uniform heading, redrawn until the footprint fits at
+both (:class:`derrt.footprint_checker.FootprintChecker`). A trace file records the map paths
+and settings (:meth:`MapQueries.to_dict`), so the same queries can be rebuilt to train on it.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ TRIES = 1000
 #: One load per map file (path, resolution, modification time) and process, with its
 #: raster's free regions: workers plan many queries on a map.
 _MAPS: dict[tuple[str, float | None, int], tuple[World, np.ndarray, float, tuple[np.ndarray, np.ndarray]]] = {}
+#: A body's checker per map, resolution and footprint (map queries for a body fit it at both ends).
+_CHECKERS: dict[tuple, object] = {}
 
 
 def free_query(grid: np.ndarray, rng: np.random.Generator, distance: tuple[float, float], cell_size: float = 1.0,
@@ -60,13 +64,19 @@ class MapQueries:
     or a list of files. ``resolution`` is passed to the loader (world units per cell
     for images and MovingAI maps; a ROS YAML carries its own). ``step_size`` and
     ``goal_radius`` are the scenarios' (a model's training step), ``distance`` the
-    start-goal range in world units.
+    start-goal range in world units; ``footprint`` (a polygon, as :meth:`derrt.Footprint.parse`
+    reads it) makes the queries poses of that body (module docstring).
     """
 
     def __init__(self, maps: str | Path | Sequence[str | Path], *, resolution: float | None = None,
                  step_size: float = 4.0, goal_radius: float = 2.0,
-                 distance: tuple[float, float] = (30.0, 100.0)) -> None:
+                 distance: tuple[float, float] = (30.0, 100.0), footprint=None) -> None:
+        from ..footprint import Footprint
         from ..maps import SUFFIXES
+
+        self.footprint = None if footprint is None else Footprint.parse(footprint)
+        if self.footprint is not None and self.footprint.is_disc:
+            raise InvalidInputError(f"footprint {self.footprint!r} is a disc: map queries take a polygon body")
 
         if isinstance(maps, (str, Path)):
             given = Path(maps)
@@ -117,29 +127,54 @@ class MapQueries:
     def __call__(self, split: str = "train", seed: int = 0) -> Scenario:
         path = self.paths[seed % len(self.paths)]
         start, goal = self._query(path, split_rng(split, seed))
-        problem = Problem(self.world(path), start, goal, goal_radius=self.goal_radius)
+        problem = Problem(self.world(path), start, goal, goal_radius=self.goal_radius, footprint=self.footprint)
         meta = {"split": split, "seed": seed, "map": path}
         return Scenario(f"maps/{Path(path).name}/{split}/{seed}", problem, step_size=self.step_size, metadata=meta)
 
     def _query(self, path: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         world, grid, cell, regions = self._map(path)
-        query = free_query(grid, rng, self.distance, cell, world.low, regions)
-        if query is None:
-            raise InvalidInputError(f"no start and goal {self.distance[0]:g}-{self.distance[1]:g} units apart in "
-                                    f"one free region of {path!r}: pass a smaller distance range")
-        return query
+        for _ in range(1 if self.footprint is None else TRIES):
+            query = free_query(grid, rng, self.distance, cell, world.low, regions)
+            if query is None:
+                raise InvalidInputError(f"no start and goal {self.distance[0]:g}-{self.distance[1]:g} units apart "
+                                        f"in one free region of {path!r}: pass a smaller distance range")
+            if self.footprint is None:
+                return query
+            poses = np.column_stack([np.array(query), rng.uniform(-np.pi, np.pi, 2)])
+            if self._checker(path).states_valid(poses).all():
+                return poses[0], poses[1]
+        raise InvalidInputError(f"the footprint {self.footprint.to_list()} fits at no start and goal "
+                                f"{self.distance[0]:g}-{self.distance[1]:g} units apart on {path!r} in {TRIES} "
+                                "tries")
+
+    def _checker(self, path: str):
+        from ..footprint_checker import FootprintChecker
+
+        key = (path, self.resolution, self.footprint)
+        if key not in _CHECKERS:
+            _CHECKERS[key] = FootprintChecker(self.world(path), self.footprint)
+        return _CHECKERS[key]
 
     def to_dict(self) -> dict:
-        return {"maps": list(self.paths), "resolution": self.resolution, "step_size": self.step_size,
-                "goal_radius": self.goal_radius, "distance": list(self.distance)}
+        out = {"maps": list(self.paths), "resolution": self.resolution, "step_size": self.step_size,
+               "goal_radius": self.goal_radius, "distance": list(self.distance)}
+        if self.footprint is not None:
+            out.update(footprint=self.footprint.to_list(), footprint_margin=self.footprint.margin)
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> MapQueries:
+        footprint = data.get("footprint")
+        if footprint is not None:
+            from ..footprint import Footprint
+
+            footprint = Footprint(footprint, margin=data.get("footprint_margin"))
         return cls(data["maps"], resolution=data.get("resolution"), step_size=data["step_size"],
-                   goal_radius=data["goal_radius"], distance=tuple(data["distance"]))
+                   goal_radius=data["goal_radius"], distance=tuple(data["distance"]), footprint=footprint)
 
     def __repr__(self) -> str:
-        return f"MapQueries({len(self.paths)} maps, distance={self.distance}, step_size={self.step_size:g})"
+        body = "" if self.footprint is None else f", footprint={self.footprint!r}"
+        return f"MapQueries({len(self.paths)} maps, distance={self.distance}, step_size={self.step_size:g}{body})"
 
 
 def _is_ros_image(path: Path) -> bool:

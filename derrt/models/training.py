@@ -98,6 +98,9 @@ class Recipe:
     #: whether ``train(..., maps=DIR)`` may retrain it on a user's map files (a model
     #: that sees only the occupancy raster and the way to the goal)
     maps: bool = False
+    #: whether its model steers a body in SE(2): on map files it trains on pose queries for a
+    #: footprint, with the cue as its teacher (:func:`train`'s ``footprint``)
+    body: bool = False
     #: how its traces are collected, ``(n_traces, max_samples, n_jobs, progress) -> TraceSet``; None: RRT* on
     #: ``env``'s training instances (:func:`derrt.traces.collect_traces`)
     collect: Callable[[int, int, int, bool], TraceSet] | None = None
@@ -136,28 +139,42 @@ def _footprint_gru():
 def _floor_traces(n_traces: int, max_samples: int, n_jobs: int, progress: bool) -> TraceSet:
     """Floor traces for a body: the cue's (:class:`derrt.CueSteer`, which follows the way in SE(2))
     solutions on the floors' training split, simplified, in steps of at most :data:`FLOOR_STEP`."""
+    from ..envs import floor
+
+    return _cue_traces("floor", floor, {}, n_traces, max_samples, n_jobs)
+
+
+#: Start-goal distances (metres) of the pose queries a body's recipe draws on map files.
+BODY_DISTANCE = (2.0, 12.0)
+
+
+def _cue_traces(env: str, instances, source: dict, n_traces: int, max_samples: int, n_jobs: int) -> TraceSet:
+    """The cue's solutions on ``instances("train", seed)`` for seeds 0, 1, ... until ``n_traces`` are
+    solved (at most 4 x as many tried), simplified, in steps of at most :data:`FLOOR_STEP`."""
     from joblib import Parallel, delayed
 
     paths, seeds, tried, seed = [], [], 0, 0
     while len(paths) < n_traces and tried < 4 * n_traces:
         batch = list(range(seed, seed + max(2, 2 * (n_traces - len(paths)))))
-        got = Parallel(n_jobs=n_jobs)(delayed(_floor_trace)(s, max_samples) for s in batch)
+        got = Parallel(n_jobs=n_jobs)(delayed(_cue_trace)(instances, s, max_samples) for s in batch)
         for s, path in zip(batch, got):
             if path is not None and len(paths) < n_traces:
                 paths.append(path)
                 seeds.append(s)
         tried += len(batch)
         seed += len(batch)
+    if not paths:
+        raise InvalidInputError(f"the cue solved none of {tried} training queries in {max_samples} samples: "
+                                "raise the budget (--samples), or check that the body fits the maps' ways")
     meta = {"max_samples": max_samples, "teacher": "CueSteer, simplified", "tried": tried}
-    return TraceSet("floor", "train", paths, seeds, FLOOR_STEP, meta=meta)
+    return TraceSet(env, "train", paths, seeds, FLOOR_STEP, meta=meta, source=source)
 
 
-def _floor_trace(seed: int, max_samples: int):
-    from ..envs import floor
+def _cue_trace(instances, seed: int, max_samples: int):
     from ..rrtstar import plan
     from ..steering import CueSteer
 
-    problem = floor("train", seed).problem
+    problem = instances("train", seed).problem
     result = plan(problem, steer=CueSteer(), max_samples=max_samples, seed=seed, step_size=FLOOR_STEP)
     if not result.solved:
         return None
@@ -188,7 +205,7 @@ RECIPES = {
                             {"k": 32, "classic_weight": 0.1, "mode": "candidates", "clearance": False},
                             "k 8 / 16 / 32 x classic_weight 0 / 0.1 / 0.3 / 0.6 on floors val 0-9 at 6000 "
                             "samples (solved 2 / 4 / 5 of 10 at weight 0.1; the cue 3)",
-                            collect=_floor_traces),
+                            maps=True, collect=_floor_traces, body=True),
     "narrow_passage_hmm": Recipe("narrow_passage", 200, 10_000,
                                  "4-state HMM (best of 10 EM starts), Landmarks observer, 200 RRT* traces "
                                  "of 10k iterations", _hmm,
@@ -251,7 +268,7 @@ def recipe_steering(name: str, model) -> SteeringSettings:
 def train(name: str, out: str | Path | None = None, *, n_traces: int | None = None,
           max_samples: int | None = None, n_jobs: int = -1, progress: bool = True, traces_out=None,
           traces_in=None, maps=None, resolution: float | None = None,
-          distance: tuple[float, float] | None = None):
+          distance: tuple[float, float] | None = None, footprint=None):
     """Retrain the shipped model ``name`` from scratch; save it to ``out`` if given.
 
     Returns ``(model, traces)``. Nothing is written unless ``out`` says where: the
@@ -268,7 +285,9 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
     (:class:`~derrt.envs.map_files.MapQueries`, ``n_traces`` of them, the recipe's
     count by default; start and goal ``distance`` world units apart, the recipe's
     generator's range by default), the recipe's step and carried settings. Only recipes whose
-    model reads nothing but the map take ``maps``.
+    model reads nothing but the map take ``maps``. A body's recipe (``footprint_gru``) trains
+    there on pose queries for ``footprint`` (a polygon; default the floors' 0.6 m x 0.4 m body;
+    start and goal :data:`BODY_DISTANCE` metres apart by default), taught by the cue.
 
     The model records how it was trained in ``model.trained_on_`` (saved in its file): the
     recipe, the traces' environment, split and count, RRT*'s budget per trace, the map files
@@ -285,12 +304,24 @@ def train(name: str, out: str | Path | None = None, *, n_traces: int | None = No
                                     f"recipes that can: {trainable!r}")
         if maps is None:
             raise InvalidInputError("resolution and distance apply to training on map files: pass maps too")
+    if footprint is not None and not (r.body and maps is not None):
+        raise InvalidInputError(f"footprint= trains a body's recipe on your map files (footprint_gru with maps=); "
+                                f"{name} {'draws its floors for the default body' if r.body else 'has no body'}")
     if traces_in is not None:
         traces = TraceSet.load(traces_in)
         allowed = [(r.env, "train")] + ([("maps", "train")] if r.maps else [])
         if (traces.env, traces.split) not in allowed:
             raise InvalidInputError(f"{traces_in} holds {traces.env}/{traces.split} traces; "
                                     f"{name} trains on {' or '.join(f'{e}/{s}' for e, s in allowed)}")
+    elif maps is not None and r.body:
+        from ..envs.floors import DEFAULT_FOOTPRINT
+        from ..envs.floors import GOAL_RADIUS as BODY_GOAL_RADIUS
+        from ..envs.map_files import MapQueries
+
+        queries = MapQueries(maps, resolution=resolution, step_size=FLOOR_STEP, goal_radius=BODY_GOAL_RADIUS,
+                             distance=distance or BODY_DISTANCE, footprint=footprint or DEFAULT_FOOTPRINT)
+        traces = _cue_traces("maps", queries, queries.to_dict(), n_traces or r.n_traces,
+                             max_samples or r.max_samples, n_jobs)
     elif maps is not None:
         from ..envs.map_files import MapQueries
         from ..envs.occupancy import DISTANCE, GOAL_RADIUS, STEP_SIZE
