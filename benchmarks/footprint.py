@@ -42,6 +42,7 @@ Protocol:
     python benchmarks/footprint.py --native         # 20 instances, derrt's and OMPL's (about 7 min on 2 cores)
     python benchmarks/footprint.py                  # derrt's planners alone (about 4 min)
     python benchmarks/footprint.py --quick          # 3 instances, small budgets (about 15 s)
+    python benchmarks/footprint.py --maps derrt/sample_maps/office.yaml --native   # held-out map files
     python benchmarks/footprint.py --instances 40 --seeds 2 --samples 1000,4000 --times 1   # other sizes
 
 Results: ``benchmarks/results/footprint.md`` (the report, stamped with the command line) and
@@ -186,6 +187,23 @@ def timed_checks():
                 setattr(FootprintChecker, name, original)
 
 
+#: Held-out map files (``--maps``): pose queries for the floors' default body, start and goal this far apart (m).
+MAP_DISTANCE = (2.0, 12.0)
+
+
+def scenario(instance: int, maps: str | None = None):
+    """Instance ``instance`` of the test split: a floor, or a pose query on the map files ``maps``
+    (the queries' maps load once per process)."""
+    if maps is None:
+        return floor(SPLIT, instance)
+    from derrt.envs.floors import DEFAULT_FOOTPRINT, GOAL_RADIUS, STEP_SIZE
+    from derrt.envs.map_files import MapQueries
+
+    queries = MapQueries(maps, step_size=STEP_SIZE, goal_radius=GOAL_RADIUS, distance=MAP_DISTANCE,
+                         footprint=DEFAULT_FOOTPRINT)
+    return queries(SPLIT, instance)
+
+
 def model_shipped() -> bool:
     return MODEL in pretrained()
 
@@ -219,11 +237,12 @@ def _num(v, digits: int = 5):
     return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else round(float(v), digits)
 
 
-def run_derrt(planner: str, instance: int, seed: int, budget: str, amounts: tuple) -> list[dict]:
+def run_derrt(planner: str, instance: int, seed: int, budget: str, amounts: tuple,
+              maps: str | None = None) -> list[dict]:
     """One derrt run: at the samples budget up to max(amounts) with a row per checkpoint, or
     one row at the time limit amounts[0]. Every run's final path is validated."""
     warm_up(planner)
-    sc = floor(SPLIT, instance)
+    sc = scenario(instance, maps)
     p = sc.problem
     kwargs = plan_kwargs(SPECS[planner], sc)
     clock = None
@@ -476,18 +495,18 @@ def report(rows: list[dict], planners: list[str], n_runs: int, samples, times, n
 
 # -- the whole benchmark ------------------------------------------------------------
 def benchmark(instances: int, seeds: int = 1, samples=SAMPLES, times=TIMES, jobs: int = 2,
-              native: bool = False) -> tuple[list[str], list[dict], list[str]]:
+              native: bool = False, maps: str | None = None) -> tuple[list[str], list[dict], list[str]]:
     """Run everything; (the report's lines, the per-run rows, the notes printed on the way)."""
     notes = []
     planners = [p for p in SPECS if "model" not in SPECS[p] or model_shipped()]
     if f"DeRRT* {MODEL}" not in planners:
         notes.append(f"DeRRT* {MODEL} skipped: no shipped model {MODEL!r} (derrt.models.pretrained())")
     runs_per = [(i, seeds * i + s) for i in range(instances) for s in range(seeds)]
-    calls = [(p, i, seed, "samples", tuple(samples)) for p in planners for i, seed in runs_per]
-    calls += [(p, i, seed, "time", (t,)) for t in times for p in planners for i, seed in runs_per]
+    calls = [(p, i, seed, "samples", tuple(samples), maps) for p in planners for i, seed in runs_per]
+    calls += [(p, i, seed, "time", (t,), maps) for t in times for p in planners for i, seed in runs_per]
     rows = [row for rs in parallel(run_derrt, calls, jobs, "footprint") for row in rs]
     if native:
-        sc = [floor(SPLIT, i) for i in range(instances)]
+        sc = [scenario(i, maps) for i in range(instances)]
         native_rows, note = run_native([s.problem for s in sc], [s.step_size for s in sc], runs_per, samples,
                                        times, max(1, jobs if jobs > 0 else 2))
         rows += native_rows
@@ -542,6 +561,10 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"time limits in seconds, comma-separated (default {','.join(map(str, TIMES))})")
     ap.add_argument("--native", action="store_true", help="also OMPL's planners natively (needs libompl-dev)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--maps", default=None,
+                    help="held-out map files instead of the floors (a folder or a file, e.g. "
+                         "derrt/sample_maps/office.yaml): test pose queries for the default body, start and goal "
+                         f"{MAP_DISTANCE[0]:g}-{MAP_DISTANCE[1]:g} m apart; writes footprint_maps.md")
     add_run_options(ap)
     args = ap.parse_args(argv)
     use_scheduler(args.scheduler)
@@ -550,17 +573,20 @@ def main(argv: list[str] | None = None) -> int:
     if args.quick:
         instances, samples, times = min(instances, QUICK["instances"]), QUICK["samples"], QUICK["times"]
     samples, times = args.samples or samples, args.times or times
-    suffix = "_quick" if args.quick else ""
+    suffix = ("_maps" if args.maps else "") + ("_quick" if args.quick else "")
     t0 = time.perf_counter()
-    lines, rows, _ = benchmark(instances, args.seeds, samples, times, args.jobs, args.native)
+    lines, rows, _ = benchmark(instances, args.seeds, samples, times, args.jobs, args.native, args.maps)
     seconds = time.perf_counter() - t0
     csv_path = RESULTS / f"footprint{suffix}.csv"
     save_rows(csv_path, rows)
     if args.ompl_log:
         write_ompl_logs(args.ompl_log, rows, seconds)
-    sc = floor(SPLIT, 0)
+    sc = scenario(0, args.maps)
     fp = sc.problem.footprint
-    head = [f"Floor family (`derrt.envs.floor`), **{SPLIT}** instances 0..{instances - 1}, {args.seeds} seed(s) "
+    family = ("Floor family (`derrt.envs.floor`)" if args.maps is None else
+              f"Held-out map files `{args.maps}` (`MapQueries`, pose queries {MAP_DISTANCE[0]:g}-"
+              f"{MAP_DISTANCE[1]:g} m apart where the body fits)")
+    head = [f"{family}, **{SPLIT}** instances 0..{instances - 1}, {args.seeds} seed(s) "
             f"each (seed = run index); body {fp.points.tolist()} (margin {fp.margin:.3f} m), goal radius "
             f"{sc.problem.goal_radius:g} m, heading tolerance {math.degrees(sc.problem.heading_tolerance):.0f}°, "
             f"step {sc.step_size:g} m; sample budgets {', '.join(map(str, samples))}, time limits "

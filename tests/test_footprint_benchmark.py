@@ -186,3 +186,20 @@ def test_native_rows_are_checked_by_the_sweep_and_a_missing_runner_is_a_note(ben
     assert any(n.startswith("native OMPL rows skipped") for n in notes)
     assert not [r for r in rows if r["planner"].startswith("OMPL ")]
     assert "native OMPL rows skipped" in "\n".join(lines)
+
+
+def test_held_out_map_files_are_pose_queries_for_the_default_body(bench, tmp_path, monkeypatch):
+    """``--maps``: the same report on pose queries on map files (here the shipped office), its own file."""
+    office = str(Path(derrt.__file__).parent / "sample_maps" / "office.yaml")
+    sc = bench.scenario(2, office)
+    p = sc.problem
+    assert p.turns and p.footprint == floor("test", 0).problem.footprint and sc.step_size == 0.5
+    assert FootprintChecker(p.world, p.footprint).states_valid(np.array([p.start, p.goal])).all()
+    lo, hi = bench.MAP_DISTANCE
+    assert lo <= np.hypot(*(p.goal[:2] - p.start[:2])) <= hi
+    monkeypatch.setattr(bench, "RESULTS", tmp_path)
+    args = ["--maps", office, "--instances", "1", "--samples", "40", "--times", "0.05", "--jobs", "1"]
+    monkeypatch.setattr(sys, "argv", [str(BENCHMARKS / "footprint.py"), *args])
+    assert bench.main() == 0
+    text = (tmp_path / "footprint_maps.md").read_text()
+    assert "Held-out map files" in text and "**Invalid paths: 0**" in text
