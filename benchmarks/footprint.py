@@ -5,7 +5,9 @@ Protocol:
   fixed seeds; the default 0.6 m x 0.4 m body, doors it must turn to pass, goal radius
   0.2 m and the default heading tolerance, the floors' step, 0.5 m); ``--seeds S`` runs per instance, run
   ``r = S * i + s`` planned with seed ``r`` (so with one seed per instance, seed = instance).
-  Every planner sees the same runs; the report says how many.
+  Every planner sees the same runs; the report says how many. ``--maps FILES`` plans held-out
+  map files instead (``MapQueries`` with the default body: test-split pose queries 2-12 m
+  apart where the body fits at both ends; the report is ``footprint_maps.md``).
 - planners: derrt's RRT* (the classic steer), ``CueSteer`` (RRT* pulled along the
   distance-to-goal field), DeRRT* with the shipped ``footprint_gru`` when it is shipped
   (its carried settings; skipped with a note otherwise), and with ``--native`` OMPL's
