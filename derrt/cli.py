@@ -410,7 +410,8 @@ def _world(args: argparse.Namespace) -> tuple[Problem, float | None]:
             raise InvalidInputError(f"a map file gives no start and goal: pass {' and '.join(missing)}")
         world = World.load(args.world, resolution=args.resolution,
                            origin=None if args.origin is None else tuple(args.origin))
-        problem = _problem(world, args.start, args.goal)
+        problem = _problem(world, args.start, args.goal, footprint=args.footprint,
+                           heading_tolerance=args.heading_tolerance)
     elif args.resolution is not None or args.origin is not None:
         raise InvalidInputError(f"--resolution and --origin apply to map files ({', '.join(MAP_SUFFIXES)})")
     changes = {"start": args.start, "goal": args.goal, "goal_radius": args.goal_radius,

@@ -58,3 +58,15 @@ def test_a_disc_replaces_a_worlds_body_and_its_heading_tolerance(tmp_path):
                     "--samples", "300")
     assert run.returncode in (0, 3) and "Traceback" not in run.stderr, run.stderr
     assert "status=" in run.stdout
+
+
+def test_a_footprint_plans_on_a_map_file_in_metres():
+    """A ROS map (the shipped office, 5 cm a cell) with a body and poses: the map is read as maps
+    are, the body planned in SE(2)."""
+    from pathlib import Path
+
+    office = str(Path(derrt.__file__).parent / "sample_maps" / "office.yaml")
+    run = derrt_cli("plan", "--world", office, "--footprint", RECT, "--start", "7.525", "6.325", "-1.615",
+                    "--goal", "1.725", "6.475", "0.702", "--goal-radius", "0.2", "--samples", "3000")
+    assert run.returncode == 0, run.stderr
+    assert "status=EXACT" in run.stdout and "steer=cue" in run.stdout and "simplified_cost=" in run.stdout
