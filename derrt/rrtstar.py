@@ -88,23 +88,15 @@ def goal_reachable(problem: Problem, checker: CollisionChecker) -> bool:
     if checker.state_valid(problem.goal):
         return True
     rng = np.random.default_rng(0)
-    if problem.turns:   # poses: positions in the disc, headings within the tolerance
-        d = 2
-        direction = rng.standard_normal((GOAL_PROBES, 2))
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        radius = problem.goal_radius * np.sqrt(rng.random(GOAL_PROBES))
-        turn = problem.heading_tolerance * rng.uniform(-1.0, 1.0, GOAL_PROBES)
-        with np.errstate(over="ignore", invalid="ignore"):
-            xy = np.clip(problem.goal[:2] + direction * radius[:, None], problem.world.low, problem.world.high)
-        probes = problem.space.normalise(np.column_stack([xy, problem.goal[2] + turn]))
-        probes = probes[problem.in_goal(probes) & np.isfinite(probes).all(axis=1)]
-        return bool(probes.size) and bool(checker.states_valid(probes).any())
-    d = problem.dim
+    d = problem.world.dim   # the ball's coordinates (a pose's position)
     direction = rng.standard_normal((GOAL_PROBES, d))
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     radius = problem.goal_radius * rng.random(GOAL_PROBES) ** (1.0 / d)
     with np.errstate(over="ignore", invalid="ignore"):
-        probes = np.clip(problem.goal + direction * radius[:, None], problem.world.low, problem.world.high)
+        probes = np.clip(problem.goal[:d] + direction * radius[:, None], problem.world.low, problem.world.high)
+    if problem.turns:   # and a heading within the tolerance
+        turn = problem.heading_tolerance * rng.uniform(-1.0, 1.0, GOAL_PROBES)
+        probes = problem.space.normalise(np.column_stack([probes, problem.goal[2] + turn]))
     probes = probes[problem.in_goal(probes) & np.isfinite(probes).all(axis=1)]
     return bool(probes.size) and bool(checker.states_valid(probes).any())
 

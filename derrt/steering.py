@@ -224,7 +224,7 @@ class CueSteer(Steer):
             direction = way / length[:, None] + self._turn[j][rows]
             norm = np.hypot(direction[:, 0], direction[:, 1])
             move = direction * (np.minimum(length, self.step_size) / norm)[:, None]
-            if x_near.shape[1] == 3:   # a body: its long axis along the way, then the step in SE(2)
+            if self.space.dim == 3:   # a body: its long axis along the way, then the step in SE(2)
                 to = xy + move
                 ahead = self.field.way(to) - to   # the way on from there: the heading to arrive with
                 ahead[~self._along[j][rows]] = np.nan
